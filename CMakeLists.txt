@@ -30,6 +30,11 @@ find_package(Threads REQUIRED)
 add_library(softankle_warnings INTERFACE)
 target_compile_options(softankle_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
                        -Wno-sign-conversion $<$<BOOL:${SOFTANKLE_WERROR}>:-Werror>)
+# Nothing in the project reads errno after a math call or traps on floating-point exceptions; without them the
+# compiler may inline sqrt, need not treat exp, log and friends as writing to memory, and may schedule and
+# if-convert arithmetic freely (together about 6 % of a plant step, docs/performance.md). Results are unchanged:
+# neither flag relaxes IEEE rounding, NaN or signed-zero semantics.
+add_compile_options(-fno-math-errno -fno-trapping-math)
 if(SOFTANKLE_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
   add_link_options(-fsanitize=address,undefined)

@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "softankle/core/fastmath.hpp"
 #include "softankle/core/random.hpp"
 #include "softankle/model/dynamics.hpp"
 
@@ -9,12 +10,8 @@ namespace softankle::model {
 
 namespace {
 
-/// Exponential stiffening of one axis, s(q) = K_end w [exp((lo - q)/w) - exp((q - hi)/w)].
 double end_torque(double k_end, double w, double lo, double hi, double q) noexcept {
-  // exp((q - hi)/w) = exp((lo - hi)/w) / exp((lo - q)/w): one exponential per call where it is representable.
-  const double a = std::exp((lo - q) / w);
-  const double b = (a > 1e-200 && a < 1e200) ? std::exp((lo - hi) / w) / a : std::exp((q - hi) / w);
-  return k_end * w * (a - b);
+  return detail::end_torque(k_end, w, lo, hi, q, std::exp((lo - hi) / w));
 }
 
 /// ds/dq = -K_end [exp((lo - q)/w) + exp((q - hi)/w)].
@@ -104,21 +101,17 @@ Vec2 passive_neutral_offset(const Impedance& imp, const RangeOfMotion& rom) noex
   return off;
 }
 
-Vec2 passive_torque(const Impedance& imp, const RangeOfMotion& rom, const Vec2& q, const Vec2& qd,
-                    const Vec2& neutral_offset) noexcept {
+PassiveConstants passive_constants(const Impedance& imp, const RangeOfMotion& rom) noexcept {
+  PassiveConstants c;
+  c.neutral_offset = passive_neutral_offset(imp, rom);
   const Vec2 lo = rom.lower();
   const Vec2 hi = rom.upper();
-  const double w = imp.end_width_rad;
-  Vec2 tau;
-  for (int i = 0; i < 2; ++i) {
-    tau[i] = -imp.stiffness[i] * (q[i] - imp.neutral[i]) - imp.damping[i] * qd[i] +
-             end_torque(imp.end_stiffness[i], w, lo[i], hi[i], q[i]) - neutral_offset[i];
-  }
-  return tau;
+  for (int i = 0; i < 2; ++i) c.end_product[i] = std::exp((lo[i] - hi[i]) / imp.end_width_rad);
+  return c;
 }
 
 Vec2 passive_torque(const Impedance& imp, const RangeOfMotion& rom, const Vec2& q, const Vec2& qd) noexcept {
-  return passive_torque(imp, rom, q, qd, passive_neutral_offset(imp, rom));
+  return passive_torque(imp, rom, q, qd, passive_constants(imp, rom));
 }
 
 Vec2 passive_stiffness(const Impedance& imp, const RangeOfMotion& rom, const Vec2& q) noexcept {

@@ -9,21 +9,6 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-// Linear interpolation in a table sorted by pressure, held at its ends.
-template <std::size_t N>
-double interpolate(const std::array<double, N>& xs, const std::array<double, N>& ys, double x) noexcept {
-  static_assert(N >= 1);
-  if (std::isnan(x)) return kNaN;
-  if (x <= xs[0]) return ys[0];
-  if (x >= xs[N - 1]) return ys[N - 1];
-  std::size_t i = 1;
-  while (i < N - 1 && x > xs[i]) ++i;
-  const double span = xs[i] - xs[i - 1];
-  if (!(span > 0.0)) return ys[i];
-  const double t = (x - xs[i - 1]) / span;
-  return ys[i - 1] + t * (ys[i] - ys[i - 1]);
-}
-
 }  // namespace
 
 double valve_pressure_from_voltage(const ValveParams& v, double voltage) noexcept {
@@ -40,14 +25,6 @@ double valve_voltage_from_pressure(const ValveParams& v, double pressure_pa) noe
   return std::clamp(u, v.voltage_min_v, v.voltage_max_v);
 }
 
-double valve_time_constant(const ValveParams& v, double pressure_pa) noexcept {
-  return v.time_constant_scale * interpolate(v.table_pressure_pa, v.time_constant_s, pressure_pa);
-}
-
-double valve_dead_time(const ValveParams& v, double pressure_pa) noexcept {
-  return interpolate(v.table_pressure_pa, v.dead_time_s, pressure_pa);
-}
-
 double valve_target_pressure(const ValveParams& v, double commanded_pa, double supply_pa) noexcept {
   double hi = v.muscle_clamp_pa;
   if (!(supply_pa >= 0.0)) {
@@ -60,10 +37,6 @@ double valve_target_pressure(const ValveParams& v, double commanded_pa, double s
   return commanded_pa < hi ? commanded_pa : hi;
 }
 
-double valve_pressure_rate(const ValveParams& v, double pressure_pa, double target_pa) noexcept {
-  const double tau = valve_time_constant(v, pressure_pa);
-  return (target_pa - pressure_pa) / tau;
-}
 
 void DelayLine::reset(double value) noexcept {
   buf_.fill(value);

@@ -54,22 +54,54 @@ Vec2 misalignment_torque(const model::Subject& s, const Vec2& q, const Vec2& qd,
 }  // namespace
 
 namespace {
-// Everything that depends on the pose only, computed once per derivative evaluation (4 trigonometric calls).
+// Everything that depends on the pose only, computed once per derivative evaluation (two sine-cosine pairs, or
+// none when a nearby reference pose is given).
+//   R = [cp, sp st, sp ct; 0, ct, -st; -sp, cp st, cp ct]   (model::rotation: R_y(phi) R_x(theta))
+// For a moving-frame vector b, with w = st b_y + ct b_z, v = ct b_y - st b_z, A = cp b_x + sp w, B = cp w - sp b_x:
+//   R b = (A, v, B),   dR/dtheta b = (sp v, -w, cp v),   dR/dphi b = (B, 0, -A),
+// which costs 8 products against 27 for each matrix-vector product (Plant.FusedDerivativeEqualsTheModelFunctions
+// checks the derivative built on it against model::rotation and the other model functions).
 struct PoseTerms {
-  Mat3 R, dRt, dRp;
-  double ct, st;
-  explicit PoseTerms(const Vec2& q) {
-    ct = std::cos(q[0]);
-    st = std::sin(q[0]);
-    const double cp = std::cos(q[1]), sp = std::sin(q[1]);
-    R << cp, sp * st, sp * ct, 0.0, ct, -st, -sp, cp * st, cp * ct;
-    dRt << 0.0, sp * ct, -sp * st, 0.0, -st, -ct, 0.0, cp * ct, -cp * st;
-    dRp << -sp, cp * st, cp * ct, 0.0, 0.0, 0.0, -cp, -sp * st, -sp * ct;
+  double ct, st, cp, sp;
+  explicit PoseTerms(const Vec2& q)
+      : ct(std::cos(q[0])), st(std::sin(q[0])), cp(std::cos(q[1])), sp(std::sin(q[1])) {}
+  PoseTerms(const Vec2& q, const PlantInputs& in) {
+    near_sincos(q[0], in.pose_ref_q[0], in.pose_ref_cos[0], in.pose_ref_sin[0], &ct, &st);
+    near_sincos(q[1], in.pose_ref_q[1], in.pose_ref_cos[1], in.pose_ref_sin[1], &cp, &sp);
   }
-  Mat32 point_jacobian(const Vec3& r) const {
+  // cos and sin of q from those of a nearby q0: cos(q0 + d) = c0 cos d - s0 sin d, sin(q0 + d) = s0 cos d + c0 sin d,
+  // with cos d and sin d by their series to d^8 and d^9 (truncation below 3e-20 for |d| <= 0.05 rad; one RK4
+  // sub-step moves the pose by less than 2e-3 rad at 4 rad/s).
+  static void near_sincos(double q, double q0, double c0, double s0, double* c, double* s) noexcept {
+    const double d = q - q0;
+    if (!(std::abs(d) <= 0.05)) {
+      *c = std::cos(q);
+      *s = std::sin(q);
+      return;
+    }
+    const double d2 = d * d, d4 = d2 * d2;
+    const double cd = (1.0 - d2 * (1.0 / 2)) + d4 * ((1.0 / 24 - d2 * (1.0 / 720)) + d4 * (1.0 / 40320));
+    const double sd = d * ((1.0 - d2 * (1.0 / 6)) + d4 * ((1.0 / 120 - d2 * (1.0 / 5040)) + d4 * (1.0 / 362880)));
+    *c = c0 * cd - s0 * sd;
+    *s = s0 * cd + c0 * sd;
+  }
+  struct Rotated {
+    Vec3 Rb, dRt_b, dRp_b;
+  };
+  Rotated rotate(const Vec3& b) const noexcept {
+    const double w = st * b.y() + ct * b.z(), v = ct * b.y() - st * b.z();
+    const double A = cp * b.x() + sp * w, B = cp * w - sp * b.x();
+    return {Vec3(A, v, B), Vec3(sp * v, -w, cp * v), Vec3(B, 0.0, -A)};
+  }
+  Mat3 matrix() const noexcept {
+    Mat3 R;
+    R << cp, sp * st, sp * ct, 0.0, ct, -st, -sp, cp * st, cp * ct;
+    return R;
+  }
+  Mat32 point_jacobian(const Rotated& r) const noexcept {
     Mat32 J;
-    J.col(0) = dRt * r;
-    J.col(1) = dRp * r;
+    J.col(0) = r.dRt_b;
+    J.col(1) = r.dRp_b;
     return J;
   }
 };
@@ -104,7 +136,7 @@ Plant::Plant(const PlantConfig& cfg) : cfg_(cfg) {
   if (cfg_.subject) body_ = model::combine(body_, model::foot_body(*cfg_.subject));
   cfg_.platform_mass_includes_foot = cfg_.subject.has_value();
   home_lengths_ = model::home_lengths(cfg_.robot.geometry);
-  if (cfg_.subject) passive_offset_ = model::passive_neutral_offset(cfg_.subject->impedance, cfg_.subject->rom);
+  if (cfg_.subject) passive_ = model::passive_constants(cfg_.subject->impedance, cfg_.subject->rom);
   reset();
 }
 
@@ -150,21 +182,24 @@ PlantContinuous Plant::derivative(const PlantContinuous& x, const PlantInputs& i
   (void)t;
   const auto& rp = cfg_.robot;
   const auto& e = rp.effects;
-  const PoseTerms pose(x.q);
+  const PoseTerms pose(x.q, in);
   PlantContinuous dx;
   dx.q = x.qd;
   Vec2 tau = Vec2::Zero();
   if (in.actuated) {
+    // Divisions are the slowest arithmetic of the derivative: the invariant ones are made products.
+    const double inv_nominal_length = 1.0 / rp.muscle.nominal_length_m;
     for (int i = 0; i < 3; ++i) {
       const auto iu = static_cast<std::size_t>(i);
       const Vec3& b = rp.geometry.b_moving[iu];
-      const Vec3 L = pose.R * b + rp.geometry.P - rp.geometry.B_fixed[iu];
+      const PoseTerms::Rotated rb = pose.rotate(b);
+      const Vec3 L = rb.Rb + rp.geometry.P - rp.geometry.B_fixed[iu];
       const double l = L.norm();
-      const Vec3 u = L / l;
-      const double Ji0 = u.dot(pose.dRt * b), Ji1 = u.dot(pose.dRp * b);
+      const Vec3 u = L * (1.0 / l);
+      const double Ji0 = u.dot(rb.dRt_b), Ji1 = u.dot(rb.dRp_b);
       const double ldot = Ji0 * x.qd[0] + Ji1 * x.qd[1];
-      const double kappa = rp.muscle.home_contraction - (l - home_lengths_[i]) / rp.muscle.nominal_length_m;
-      const double kappa_dot = -ldot / rp.muscle.nominal_length_m;
+      const double kappa = rp.muscle.home_contraction - (l - home_lengths_[i]) * inv_nominal_length;
+      const double kappa_dot = -ldot * inv_nominal_length;
       double F = 0.0;
       if (!state_.faults.burst[iu]) {
         F = model::plant_muscle_force(rp.muscle, e, x.pressure_pa[i], kappa, kappa_dot, x.hysteresis_z[i]) *
@@ -188,15 +223,16 @@ PlantContinuous Plant::derivative(const PlantContinuous& x, const PlantInputs& i
   }
   if (cfg_.subject) {
     const model::Subject& s = *cfg_.subject;
-    tau += model::passive_torque(s.impedance, s.rom, x.q, x.qd, passive_offset_) + in.profile_torque;
+    tau += model::passive_torque(s.impedance, s.rom, x.q, x.qd, passive_) + in.profile_torque;
     // Misaligned ankle centre held by the tissue (see misalignment_torque).
     const Vec3& a = s.ankle_offset;
-    const Mat32 Ja = pose.point_jacobian(a);
-    const Vec3 f = -s.tissue_stiffness_n_per_m * (pose.R * a - a) - s.tissue_damping_ns_per_m * (Ja * x.qd);
+    const PoseTerms::Rotated ra = pose.rotate(a);
+    const Mat32 Ja = pose.point_jacobian(ra);
+    const Vec3 f = -s.tissue_stiffness_n_per_m * (ra.Rb - a) - s.tissue_damping_ns_per_m * (Ja * x.qd);
     tau += Ja.transpose() * f;
   }
   if (state_.external.force_fixed.squaredNorm() > 0.0) {
-    tau += pose.point_jacobian(state_.external.point_moving).transpose() * state_.external.force_fixed;
+    tau += pose.point_jacobian(pose.rotate(state_.external.point_moving)).transpose() * state_.external.force_fixed;
   }
   // Rigid body: M = E^T I E, C from the Christoffel symbols of M (which depends on theta only), G = dV/dq.
   const Mat3& I = body_.inertia_O;
@@ -209,10 +245,11 @@ PlantContinuous Plant::derivative(const PlantContinuous& x, const PlantInputs& i
   const double qd0 = x.qd[0], qd1 = x.qd[1];
   const Vec2 Cqd(-0.5 * D11 * qd1 * qd1, D01 * qd0 * qd0 + D11 * qd0 * qd1);
   const double mg = body_.mass_kg * kGravity;
-  const Vec2 G(mg * pose.dRt.row(2).dot(body_.com), mg * pose.dRp.row(2).dot(body_.com));
+  const PoseTerms::Rotated rc = pose.rotate(body_.com);
+  const Vec2 G(mg * rc.dRt_b.z(), mg * rc.dRp_b.z());  // dV/dq with V = m g (R c)_z
   const Vec2 rhs = tau - Cqd - G;
-  const double det = M00 * M11 - M01 * M01;
-  dx.qd = Vec2((M11 * rhs[0] - M01 * rhs[1]) / det, (M00 * rhs[1] - M01 * rhs[0]) / det);
+  const double inv_det = 1.0 / (M00 * M11 - M01 * M01);
+  dx.qd = Vec2((M11 * rhs[0] - M01 * rhs[1]) * inv_det, (M00 * rhs[1] - M01 * rhs[0]) * inv_det);
   return dx;
 }
 
@@ -251,6 +288,11 @@ void Plant::step(const ValveCommand& cmd) noexcept {
       in.target_pa[i] = model::valve_target_pressure(rp.valve, state_.delay[iu].delayed(delay_samples), supply);
     }
     if (cfg_.subject) in.profile_torque = model::profile_torque(cfg_.subject->torque, t + 0.5 * h);
+    in.pose_ref_q = x.segment<2>(0);
+    for (int j = 0; j < 2; ++j) {
+      in.pose_ref_cos[j] = std::cos(x[j]);
+      in.pose_ref_sin[j] = std::sin(x[j]);
+    }
     auto f = [&](double tt, const X& xx) { return pack(derivative(unpack(xx), in, tt)); };
     const X xn = rk4_step<10>(f, t, x, h);
     if (xn.allFinite()) {
@@ -267,21 +309,22 @@ void Plant::step(const ValveCommand& cmd) noexcept {
   state_.x = unpack(x);
   state_.t_s += period;
   ++state_.step;
-  update_outputs();
+  update_outputs(&in);
 }
 
-void Plant::update_outputs() noexcept {
+void Plant::update_outputs(const PlantInputs* pose_ref) noexcept {
   // What the muscles and the subject do at the present state, and what the sensors see (one pass).
   const auto& rp = cfg_.robot;
-  const PoseTerms pose(state_.x.q);
+  const PoseTerms pose = pose_ref != nullptr ? PoseTerms(state_.x.q, *pose_ref) : PoseTerms(state_.x.q);
   SensorTruth& tr = state_.truth;
   for (int i = 0; i < 3; ++i) {
     const auto iu = static_cast<std::size_t>(i);
     const Vec3& b = rp.geometry.b_moving[iu];
-    const Vec3 L = pose.R * b + rp.geometry.P - rp.geometry.B_fixed[iu];
+    const PoseTerms::Rotated rb = pose.rotate(b);
+    const Vec3 L = rb.Rb + rp.geometry.P - rp.geometry.B_fixed[iu];
     const double l = L.norm();
     const Vec3 u = L / l;
-    const double ldot = u.dot(pose.dRt * b) * state_.x.qd[0] + u.dot(pose.dRp * b) * state_.x.qd[1];
+    const double ldot = u.dot(rb.dRt_b) * state_.x.qd[0] + u.dot(rb.dRp_b) * state_.x.qd[1];
     const double kappa = rp.muscle.home_contraction - (l - home_lengths_[i]) / rp.muscle.nominal_length_m;
     const double F = state_.faults.burst[iu]
                          ? 0.0
@@ -298,13 +341,14 @@ void Plant::update_outputs() noexcept {
   if (cfg_.subject) {
     const model::Subject& s = *cfg_.subject;
     const Vec3& a = s.ankle_offset;
-    const Mat32 Ja = pose.point_jacobian(a);
-    const Vec3 f = -s.tissue_stiffness_n_per_m * (pose.R * a - a) - s.tissue_damping_ns_per_m * (Ja * state_.x.qd);
-    state_.human_torque = model::passive_torque(s.impedance, s.rom, state_.x.q, state_.x.qd) +
+    const PoseTerms::Rotated ra = pose.rotate(a);
+    const Mat32 Ja = pose.point_jacobian(ra);
+    const Vec3 f = -s.tissue_stiffness_n_per_m * (ra.Rb - a) - s.tissue_damping_ns_per_m * (Ja * state_.x.qd);
+    state_.human_torque = model::passive_torque(s.impedance, s.rom, state_.x.q, state_.x.qd, passive_) +
                           model::profile_torque(s.torque, state_.t_s) + Ja.transpose() * f;
     // The force/torque sensor between platform and footplate, tared with the foot at rest at home: it reads the
     // subject's interaction torque (joint axes) and the tissue force in the moving frame.
-    tr.force_n = pose.R.transpose() * f;
+    tr.force_n = pose.matrix().transpose() * f;
   } else {
     state_.human_torque.setZero();
   }

@@ -161,7 +161,16 @@ void measure(const model::SensorParams& p, const SensorTruth& truth, double t, s
 
   out->t_s = t;
   out->sequence = sequence;
-  for (std::size_t c = 0; c < kChannelCount; ++c) set_channel_value(out, static_cast<Channel>(c), v[c]);
+  // The channels in order (the Channel enum), assigned directly.
+  out->angles_rad = Vec2(v[index(Channel::kTheta)], v[index(Channel::kPhi)]);
+  for (std::size_t i = 0; i < 3; ++i) {
+    const auto e = static_cast<Eigen::Index>(i);
+    out->actuator_m[e] = v[index(Channel::kActuator1) + i];
+    out->pressure_pa[e] = v[index(Channel::kPressure1) + i];
+    out->force_n[e] = v[index(Channel::kForceX) + i];
+    out->torque_nm[e] = v[index(Channel::kTorqueX) + i];
+  }
+  out->supply_pa = v[index(Channel::kSupply)];
 }
 
 double channel_value(const Measurements& m, Channel c) noexcept {

@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <limits>
 
 #include "softankle/core/random.hpp"
@@ -43,4 +44,34 @@ TEST(Random, NormalHasUnitVariance) {
   }
   EXPECT_NEAR(s / n, 0.0, 0.01);
   EXPECT_NEAR(s2 / n, 1.0, 0.01);
+}
+
+// The ziggurat's layers, wedges and tail together give the normal law: the fourth moment, the mass beyond 1, 2
+// and 3 sigma, and the tail beyond the ziggurat's R = 3.44 (P(|x| > 3.5) = 4.65e-4), each within 4 standard errors.
+TEST(Random, NormalHasTheNormalShapeAndTails) {
+  Rng r(11);
+  const int n = 2000000;
+  double m4 = 0;
+  int beyond1 = 0, beyond2 = 0, beyond3 = 0, beyond35 = 0, negative_tail = 0;
+  for (int i = 0; i < n; ++i) {
+    const double x = r.normal();
+    ASSERT_TRUE(std::isfinite(x));
+    m4 += x * x * x * x;
+    const double a = std::abs(x);
+    beyond1 += a > 1.0;
+    beyond2 += a > 2.0;
+    beyond3 += a > 3.0;
+    beyond35 += a > 3.5;
+    negative_tail += x < -3.5;
+  }
+  auto near = [n](int count, double p) {
+    const double se = std::sqrt(p * (1 - p) / n);
+    return std::abs(static_cast<double>(count) / n - p) < 4.0 * se;
+  };
+  EXPECT_NEAR(m4 / n, 3.0, 0.03);
+  EXPECT_TRUE(near(beyond1, 0.3173105)) << beyond1;
+  EXPECT_TRUE(near(beyond2, 0.0455003)) << beyond2;
+  EXPECT_TRUE(near(beyond3, 0.0026998)) << beyond3;
+  EXPECT_TRUE(near(beyond35, 4.6525e-4)) << beyond35;
+  EXPECT_TRUE(near(negative_tail, 2.32629e-4)) << negative_tail;
 }

@@ -284,5 +284,19 @@ TEST(Plant, FusedDerivativeEqualsTheModelFunctions) {
     const Vec2 qdd = model::forward_dynamics(plant.body(), x.q, x.qd, tau);
     EXPECT_LT((d.qd - qdd).norm(), 1e-9 * (1.0 + qdd.norm())) << n;
     EXPECT_EQ(d.q, x.qd);
+    // With a reference pose near x.q (as the RK4 stages get it), the trigonometry comes from the angle-addition
+    // series instead of the library, and the derivative is the same to rounding; a reference farther than
+    // 0.05 rad is ignored.
+    for (const double offset : {rng.uniform(-0.049, 0.049), 0.3}) {
+      PlantInputs near = in;
+      near.pose_ref_q = x.q + Vec2(offset, -0.7 * offset);
+      for (int j = 0; j < 2; ++j) {
+        near.pose_ref_cos[j] = std::cos(near.pose_ref_q[j]);
+        near.pose_ref_sin[j] = std::sin(near.pose_ref_q[j]);
+      }
+      const PlantContinuous dn = plant.derivative(x, near, 0.0);
+      EXPECT_LT((dn.qd - d.qd).norm(), 1e-12 * (1.0 + qdd.norm())) << n << " offset " << offset;
+      EXPECT_LT((dn.pressure_pa - d.pressure_pa).norm(), 1e-9 * (1.0 + d.pressure_pa.norm())) << n;
+    }
   }
 }

@@ -1,6 +1,9 @@
 #pragma once
 // Seeded, allocation-free random numbers with results that depend only on the seed (not on the standard
-// library's distribution implementations): xoshiro256** seeded by splitmix64, normals by Box-Muller.
+// library's distribution implementations): xoshiro256** seeded by splitmix64, normals by the ziggurat method
+// (Marsaglia and Tsang 2000, in Doornik's 2005 form with 128 layers): one 64-bit draw per normal in 98.8 % of
+// draws, against a logarithm, a square root and a sine-cosine pair per two normals for Box-Muller.
+#include <array>
 #include <cmath>
 #include <cstdint>
 
@@ -12,7 +15,6 @@ class Rng {
   void reseed(std::uint64_t seed) {
     std::uint64_t x = seed;
     for (auto& s : s_) s = splitmix64(&x);
-    has_spare_ = false;
   }
   std::uint64_t next_u64() {
     const std::uint64_t result = rotl(s_[1] * 5, 7) * 9;
@@ -30,18 +32,18 @@ class Rng {
   double uniform(double lo, double hi) { return lo + (hi - lo) * uniform(); }
   /// Standard normal.
   double normal() {
-    if (has_spare_) {
-      has_spare_ = false;
-      return spare_;
+    const Ziggurat& z = ziggurat();
+    for (;;) {
+      const std::uint64_t bits = next_u64();
+      const auto i = static_cast<std::size_t>(bits & 127u);                     // layer: the low 7 bits
+      const double u = 2.0 * (static_cast<double>(bits >> 11) * 0x1.0p-53) - 1.0;  // (-1, 1): the top 53 bits
+      if (std::abs(u) < z.ratio[i]) return u * z.x[i];                          // inside the layer's core
+      if (i == 0) return tail(u < 0.0);
+      const double x = u * z.x[i];
+      const double f0 = std::exp(-0.5 * (z.x[i] * z.x[i] - x * x));
+      const double f1 = std::exp(-0.5 * (z.x[i + 1] * z.x[i + 1] - x * x));
+      if (f1 + uniform() * (f0 - f1) < 1.0) return x;
     }
-    double u1 = uniform();
-    while (u1 <= 0.0) u1 = uniform();
-    const double u2 = uniform();
-    const double r = std::sqrt(-2.0 * std::log(u1));
-    const double a = 6.283185307179586 * u2;
-    spare_ = r * std::sin(a);
-    has_spare_ = true;
-    return r * std::cos(a);
   }
   double normal(double sigma) { return sigma * normal(); }
 
@@ -59,9 +61,40 @@ class Rng {
     z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
     return z ^ (z >> 31);
   }
+  static constexpr double kR = 3.442619855899;        // start of the tail
+  static constexpr double kV = 9.91256303526217e-3;   // area of each layer
+  struct Ziggurat {
+    std::array<double, 129> x{};    // layer edges, x[1] = R, x[128] = 0 (x[0] = V / f(R): the base's width)
+    std::array<double, 128> ratio{};  // x[i + 1] / x[i]
+    Ziggurat() {
+      double f = std::exp(-0.5 * kR * kR);
+      x[0] = kV / f;
+      x[1] = kR;
+      x[128] = 0.0;
+      for (std::size_t i = 2; i < 128; ++i) {
+        x[i] = std::sqrt(-2.0 * std::log(kV / x[i - 1] + f));
+        f = std::exp(-0.5 * x[i] * x[i]);
+      }
+      for (std::size_t i = 0; i < 128; ++i) ratio[i] = x[i + 1] / x[i];
+    }
+  };
+  static const Ziggurat& ziggurat() {
+    static const Ziggurat z;
+    return z;
+  }
+  // Beyond R (Marsaglia 1964).
+  double tail(bool negative) {
+    double x = 0.0, y = 0.0;
+    do {
+      double u1 = uniform(), u2 = uniform();
+      while (u1 <= 0.0) u1 = uniform();
+      while (u2 <= 0.0) u2 = uniform();
+      x = std::log(u1) / kR;
+      y = std::log(u2);
+    } while (-2.0 * y < x * x);
+    return negative ? x - kR : kR - x;
+  }
   std::uint64_t s_[4]{};
-  double spare_ = 0.0;
-  bool has_spare_ = false;
 };
 
 }  // namespace softankle

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "softankle/core/fastmath.hpp"
 #include "softankle/core/types.hpp"
 #include "softankle/model/params.hpp"
 
@@ -115,9 +116,16 @@ Impedance draw_impedance(const ImpedanceRanges& ranges, const Subject& subject, 
 Vec2 passive_torque(const Impedance& imp, const RangeOfMotion& rom, const Vec2& q, const Vec2& qd) noexcept;
 /// The stiffening term at the neutral angle, which passive_torque subtracts so that the torque is zero there.
 Vec2 passive_neutral_offset(const Impedance& imp, const RangeOfMotion& rom) noexcept;
-/// passive_torque() with the neutral offset computed beforehand (the plant's hot path).
-Vec2 passive_torque(const Impedance& imp, const RangeOfMotion& rom, const Vec2& q, const Vec2& qd,
-                    const Vec2& neutral_offset) noexcept;
+/// What passive_torque() can compute once per subject: the neutral offset and exp((lo - hi)/w) per axis (the
+/// product of the two end exponentials, so that the hot path needs one exponential per axis).
+struct PassiveConstants {
+  Vec2 neutral_offset = Vec2::Zero();
+  Vec2 end_product = Vec2::Zero();
+};
+PassiveConstants passive_constants(const Impedance& imp, const RangeOfMotion& rom) noexcept;
+/// passive_torque() with its constants computed beforehand (the plant's hot path; inline, below).
+inline Vec2 passive_torque(const Impedance& imp, const RangeOfMotion& rom, const Vec2& q, const Vec2& qd,
+                           const PassiveConstants& constants) noexcept;
 
 /// d(passive torque)/dq per axis (the diagonal of the stiffness Jacobian, always <= 0) [N m/rad].
 Vec2 passive_stiffness(const Impedance& imp, const RangeOfMotion& rom, const Vec2& q) noexcept;
@@ -130,5 +138,31 @@ Vec2 profile_torque(const TorqueProfile& profile, double t) noexcept;
 const char* to_string(TorqueProfileKind k) noexcept;
 /// "none", "constant", "spasm", "tremor"; false (out untouched) for anything else.
 bool parse_torque_profile_kind(const std::string& name, TorqueProfileKind* out);
+
+namespace detail {
+/// Exponential stiffening of one axis, s(q) = K_end w [exp((lo - q)/w) - exp((q - hi)/w)], where
+/// end_product = exp((lo - hi)/w) (so that exp((q - hi)/w) = end_product / exp((lo - q)/w): one exponential per
+/// call where that quotient is representable).
+inline double end_torque(double k_end, double w, double lo, double hi, double q, double end_product) noexcept {
+  const double inv_w = 1.0 / w;
+  const double a = exp_inline((lo - q) * inv_w);
+  const double b = (a > 1e-200 && a < 1e200 && end_product > 0.0) ? end_product / a : exp_inline((q - hi) * inv_w);
+  return k_end * w * (a - b);
+}
+}  // namespace detail
+
+inline Vec2 passive_torque(const Impedance& imp, const RangeOfMotion& rom, const Vec2& q, const Vec2& qd,
+                           const PassiveConstants& constants) noexcept {
+  const Vec2 lo = rom.lower();
+  const Vec2 hi = rom.upper();
+  const double w = imp.end_width_rad;
+  Vec2 tau;
+  for (int i = 0; i < 2; ++i) {
+    tau[i] = -imp.stiffness[i] * (q[i] - imp.neutral[i]) - imp.damping[i] * qd[i] +
+             detail::end_torque(imp.end_stiffness[i], w, lo[i], hi[i], q[i], constants.end_product[i]) -
+             constants.neutral_offset[i];
+  }
+  return tau;
+}
 
 }  // namespace softankle::model

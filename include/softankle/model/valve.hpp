@@ -2,7 +2,9 @@
 // Electro-pneumatic regulator + muscle volume (docs/actuators.md section 3): voltage <-> pressure map, the
 // pressure-dependent first order plus dead time, clamps and the supply limit, and the catalogue accuracy errors.
 #include <array>
+#include <cmath>
 #include <cstddef>
+#include <limits>
 
 #include "softankle/core/types.hpp"
 #include "softankle/model/params.hpp"
@@ -15,13 +17,45 @@ double valve_pressure_from_voltage(const ValveParams& v, double voltage) noexcep
 double valve_voltage_from_pressure(const ValveParams& v, double pressure_pa) noexcept;
 /// Time constant and dead time at pressure p [s], linear interpolation in the table, held at its ends.
 /// The time constant is multiplied by time_constant_scale; the dead time is not scaled.
-double valve_time_constant(const ValveParams& v, double pressure_pa) noexcept;
-double valve_dead_time(const ValveParams& v, double pressure_pa) noexcept;
+/// (Inline, below, with valve_pressure_rate: the plant evaluates them for each muscle at every RK4 stage.)
+inline double valve_time_constant(const ValveParams& v, double pressure_pa) noexcept;
+inline double valve_dead_time(const ValveParams& v, double pressure_pa) noexcept;
 /// The pressure the muscle settles to for a (delayed) command: clamped to [0, min(supply, muscle clamp)].
 /// A NaN command or a NaN/negative supply gives 0 (vent): a supply loss is a fault, not a crash.
 double valve_target_pressure(const ValveParams& v, double commanded_pa, double supply_pa) noexcept;
 /// dp/dt of the first-order lag toward the target, (target - p) / tau(p), with tau taken at the present pressure.
-double valve_pressure_rate(const ValveParams& v, double pressure_pa, double target_pa) noexcept;
+inline double valve_pressure_rate(const ValveParams& v, double pressure_pa, double target_pa) noexcept;
+
+namespace detail {
+// Linear interpolation in a table sorted by pressure, held at its ends.
+template <std::size_t N>
+inline double interpolate(const std::array<double, N>& xs, const std::array<double, N>& ys, double x) noexcept {
+  static_assert(N >= 1);
+  if (std::isnan(x)) return std::numeric_limits<double>::quiet_NaN();
+  if (x <= xs[0]) return ys[0];
+  if (x >= xs[N - 1]) return ys[N - 1];
+  std::size_t i = 1;
+  while (i < N - 1 && x > xs[i]) ++i;
+  const double span = xs[i] - xs[i - 1];
+  if (!(span > 0.0)) return ys[i];
+  const double t = (x - xs[i - 1]) / span;
+  return ys[i - 1] + t * (ys[i] - ys[i - 1]);
+}
+
+}  // namespace detail
+
+inline double valve_time_constant(const ValveParams& v, double pressure_pa) noexcept {
+  return v.time_constant_scale * detail::interpolate(v.table_pressure_pa, v.time_constant_s, pressure_pa);
+}
+
+inline double valve_dead_time(const ValveParams& v, double pressure_pa) noexcept {
+  return detail::interpolate(v.table_pressure_pa, v.dead_time_s, pressure_pa);
+}
+
+inline double valve_pressure_rate(const ValveParams& v, double pressure_pa, double target_pa) noexcept {
+  const double tau = valve_time_constant(v, pressure_pa);
+  return (target_pa - pressure_pa) / tau;
+}
 
 /// Fixed-capacity delay line of commanded pressures, sampled once per control period. Allocation-free.
 class DelayLine {

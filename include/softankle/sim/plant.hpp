@@ -69,6 +69,12 @@ struct PlantInputs {
   Vec3 target_pa = Vec3::Zero();   ///< delayed, clamped valve targets (held over a control period)
   Vec2 profile_torque = Vec2::Zero();
   bool actuated = true;            ///< false: no wires (free body), for the energy test
+  /// A pose near which the derivative is evaluated (the sub-step's start), with its cosines and sines: the RK4
+  /// stages then get their trigonometric functions by the angle-addition formulas with short series instead of
+  /// library calls. Any reference is correct (far from it the library is called); the default is q = 0.
+  Vec2 pose_ref_q = Vec2::Zero();
+  Vec2 pose_ref_cos = Vec2::Ones();
+  Vec2 pose_ref_sin = Vec2::Zero();
 };
 
 class Plant {
@@ -93,13 +99,14 @@ class Plant {
   /// The truth the sensors see at the present state.
   SensorTruth truth() const noexcept;
   /// Recomputes forces, the subject's torque and the sensor truth after the state was changed from outside.
-  void update_outputs() noexcept;
+  /// `pose_ref`: a nearby pose with its cosines and sines (the last sub-step's), or null.
+  void update_outputs(const PlantInputs* pose_ref = nullptr) noexcept;
 
  private:
   PlantConfig cfg_;
   model::RigidBody body_;
   Vec3 home_lengths_;
-  Vec2 passive_offset_ = Vec2::Zero();  ///< the subject's stiffening term at neutral
+  model::PassiveConstants passive_;  ///< the subject's passive-torque constants (neutral offset, end product)
   PlantState state_;
 };
 
