@@ -61,7 +61,7 @@ ErrorStats error_stats(std::span<const double> e) {
   return s;
 }
 
-TrackingMetrics tracking_metrics(const std::vector<sim::LogRow>& rows, double from_s, double to_s) {
+TrackingMetrics tracking_metrics(std::span<const sim::LogRow> rows, double from_s, double to_s) {
   TrackingMetrics m;
   m.from_s = from_s;
   m.to_s = to_s;
@@ -95,7 +95,7 @@ double peak_to_peak(std::span<const double> x) {
   return *hi - *lo;
 }
 
-std::array<double, 2> desired_range_deg(const std::vector<sim::LogRow>& rows, double from_s, double to_s) {
+std::array<double, 2> desired_range_deg(std::span<const sim::LogRow> rows, double from_s, double to_s) {
   std::array<double, 2> lo{std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()};
   std::array<double, 2> hi{-lo[0], -lo[1]};
   bool any = false;
@@ -264,7 +264,7 @@ double high_frequency_power(std::span<const double> x, double dt_s, double cutof
   return p / (static_cast<double>(m) * sum_w2);
 }
 
-ChatteringIndex chattering_index(const std::vector<sim::LogRow>& rows, double from_s, double to_s, double cutoff_hz) {
+ChatteringIndex chattering_index(std::span<const sim::LogRow> rows, double from_s, double to_s, double cutoff_hz) {
   ChatteringIndex c;
   std::array<std::vector<double>, 3> u, p;
   double t_first = 0.0, t_last = 0.0;

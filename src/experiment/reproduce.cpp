@@ -53,7 +53,7 @@ std::pair<double, double> evaluated_window(Experiment e, const Protocol& p) {
   }
 }
 
-std::vector<double> column(const std::vector<sim::LogRow>& rows, double from_s, double to_s,
+std::vector<double> column(std::span<const sim::LogRow> rows, double from_s, double to_s,
                            const std::function<double(const sim::LogRow&)>& f) {
   std::vector<double> v;
   for (const auto& r : rows) {
@@ -62,7 +62,7 @@ std::vector<double> column(const std::vector<sim::LogRow>& rows, double from_s, 
   return v;
 }
 
-Series keep_series(const std::vector<sim::LogRow>& rows, int decimation, double period_s,
+Series keep_series(std::span<const sim::LogRow> rows, int decimation, double period_s,
                    std::pair<double, double> zoom) {
   Series s;
   const auto d = static_cast<std::size_t>(std::max(1, decimation));
@@ -112,7 +112,7 @@ Series keep_series(const std::vector<sim::LogRow>& rows, int decimation, double 
   return s;
 }
 
-StepResult step_result(const std::vector<sim::LogRow>& rows, const Protocol& p) {
+StepResult step_result(std::span<const sim::LogRow> rows, const Protocol& p) {
   StepResult s;
   if (rows.empty()) return s;
   const double ts = p.step_time_s;
@@ -141,7 +141,7 @@ StepResult step_result(const std::vector<sim::LogRow>& rows, const Protocol& p) 
   return s;
 }
 
-std::vector<PhaseResult> phase_results(const std::vector<sim::LogRow>& rows, const Protocol& p) {
+std::vector<PhaseResult> phase_results(std::span<const sim::LogRow> rows, const Protocol& p) {
   std::vector<PhaseResult> out;
   const std::vector<double> onsets = phase_onsets_s(p);
   const double period = 1.0 / p.frequency_hz;

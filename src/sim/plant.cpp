@@ -288,11 +288,18 @@ void Plant::step(const ValveCommand& cmd) noexcept {
       in.target_pa[i] = model::valve_target_pressure(rp.valve, state_.delay[iu].delayed(delay_samples), supply);
     }
     if (cfg_.subject) in.profile_torque = model::profile_torque(cfg_.subject->torque, t + 0.5 * h);
-    in.pose_ref_q = x.segment<2>(0);
+    // The sub-step's start is the RK4 stages' reference pose: its cosines and sines from the library on the first
+    // sub-step, from the previous sub-step's by the angle-addition series on the others (one sub-step apart).
     for (int j = 0; j < 2; ++j) {
-      in.pose_ref_cos[j] = std::cos(x[j]);
-      in.pose_ref_sin[j] = std::sin(x[j]);
+      if (k == 0) {
+        in.pose_ref_cos[j] = std::cos(x[j]);
+        in.pose_ref_sin[j] = std::sin(x[j]);
+      } else {
+        PoseTerms::near_sincos(x[j], in.pose_ref_q[j], in.pose_ref_cos[j], in.pose_ref_sin[j], &in.pose_ref_cos[j],
+                               &in.pose_ref_sin[j]);
+      }
     }
+    in.pose_ref_q = x.segment<2>(0);
     auto f = [&](double tt, const X& xx) { return pack(derivative(unpack(xx), in, tt)); };
     const X xn = rk4_step<10>(f, t, x, h);
     if (xn.allFinite()) {

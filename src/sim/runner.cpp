@@ -126,7 +126,9 @@ RunResult run(const RunSetup& setup, control::Controller* controller, const Refe
     apply_actuator_faults(sc, t, period, &ps.faults);
     apply_resistance(sc, t, &ps.external);
     row.external_force_n = ps.external.force_fixed.norm();
-    row.external_torque = model::point_force_torque(ps.x.q, ps.external.point_moving, ps.external.force_fixed);
+    row.external_torque = ps.external.force_fixed.squaredNorm() > 0.0
+                              ? model::point_force_torque(ps.x.q, ps.external.point_moving, ps.external.force_fixed)
+                              : Vec2::Zero();
     res.rows.push_back(row);
 
     plant.step(row.control.command);

@@ -30,13 +30,13 @@ struct TrackingMetrics {
 };
 
 /// Metrics of the measured angles and actuator positions against the desired ones over [from_s, to_s).
-TrackingMetrics tracking_metrics(const std::vector<sim::LogRow>& rows, double from_s, double to_s);
+TrackingMetrics tracking_metrics(std::span<const sim::LogRow> rows, double from_s, double to_s);
 
 /// max - min of a signal; 0 for an empty one.
 double peak_to_peak(std::span<const double> x);
 
 /// Peak-to-peak range of the desired angles [theta, phi] over [from_s, to_s) [deg].
-std::array<double, 2> desired_range_deg(const std::vector<sim::LogRow>& rows, double from_s, double to_s);
+std::array<double, 2> desired_range_deg(std::span<const sim::LogRow> rows, double from_s, double to_s);
 
 /// Table 7's figures of a set of runs: ME and AE of each angle divided by that angle's desired peak-to-peak range
 /// (in %), and the RMSD [deg]; the worst over the runs and both axes, and the mean over them. Axes whose range is
@@ -106,7 +106,7 @@ struct ChatteringIndex {
 };
 
 /// Chattering of the valve commands over [from_s, to_s): lower is better.
-ChatteringIndex chattering_index(const std::vector<sim::LogRow>& rows, double from_s, double to_s,
+ChatteringIndex chattering_index(std::span<const sim::LogRow> rows, double from_s, double to_s,
                                  double cutoff_hz = 5.0);
 
 // ---------------------------------------------------------------------------------------------------------------

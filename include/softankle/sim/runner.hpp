@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "softankle/control/controller.hpp"
+#include "softankle/core/huge_pages.hpp"
 #include "softankle/model/params.hpp"
 #include "softankle/model/subject.hpp"
 #include "softankle/sim/plant.hpp"
@@ -30,6 +31,9 @@ struct LogRow {
   double external_force_n = 0.0;       ///< magnitude of the external resistance
 };
 
+/// A run's log, one row per control period, in memory that fills with few page faults (core/huge_pages.hpp).
+using LogRows = std::vector<LogRow, HugePageAllocator<LogRow>>;
+
 /// Everything a run was built from (resolved files, the drawn subject, the true and nominal robots).
 struct RunSetup {
   Scenario scenario;
@@ -45,7 +49,7 @@ struct RunSetup {
 RunSetup prepare_run(const Scenario& scenario);
 
 struct RunResult {
-  std::vector<LogRow> rows;
+  LogRows rows;
   std::string controller;            ///< "" for open loop
   double evaluate_from_s = 0.0;
   double evaluate_to_s = 0.0;
