@@ -1,5 +1,7 @@
 #include "softankle/sim/runner.hpp"
 
+#include <array>
+#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -161,24 +163,42 @@ bool write_log_csv(const RunResult& result, const std::string& path) {
       "u1_V,u2_V,u3_V,F1_N,F2_N,F3_N,tau_human_theta_Nm,tau_human_phi_Nm,"
       "tau_ext_theta_Nm,tau_ext_phi_Nm,f_ext_N,flags\n",
       f);
+  // std::to_chars gives exactly printf's digits (%.Nf for fixed, %.Ng for general) several times faster; a row is
+  // built in a buffer and written at once. (A 42-s run's 42 000 rows: 46 values each.)
+  constexpr auto kFixed = std::chars_format::fixed;
+  constexpr auto kGeneral = std::chars_format::general;
+  std::array<char, 2048> line{};
   for (const auto& r : result.rows) {
     const auto& c = r.control;
-    std::fprintf(f,
-                 "%.4f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,%.5f,%.5f,"
-                 "%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,"
-                 "%.3f,%.3f,%.3f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.3f,%.3f,%.3f,"
-                 "%.6g,%.6g,%.6g,%.6g,%.4g,%u\n",
-                 r.t_s, rad2deg(r.q_desired[0]), rad2deg(r.q_desired[1]), rad2deg(r.q_measured[0]),
-                 rad2deg(r.q_measured[1]), rad2deg(r.q_true[0]), rad2deg(r.q_true[1]), r.x_desired[0] * 1e3,
-                 r.x_desired[1] * 1e3, r.x_desired[2] * 1e3, r.x_measured[0] * 1e3, r.x_measured[1] * 1e3,
-                 r.x_measured[2] * 1e3, rad2deg(r.q_measured[0] - r.q_desired[0]),
-                 rad2deg(r.q_measured[1] - r.q_desired[1]), c.s[0], c.s[1], c.tau[0], c.tau[1], c.tau_achieved[0],
-                 c.tau_achieved[1], c.tau_d_hat[0], c.tau_d_hat[1], c.beta_hat[0], c.beta_hat[1], c.force_n[0],
-                 c.force_n[1], c.force_n[2], pa2bar(c.pressure_cmd_pa[0]), pa2bar(c.pressure_cmd_pa[1]),
-                 pa2bar(c.pressure_cmd_pa[2]), pa2bar(r.pressure_pa[0]), pa2bar(r.pressure_pa[1]),
-                 pa2bar(r.pressure_pa[2]), c.command.voltage_v[0], c.command.voltage_v[1], c.command.voltage_v[2],
-                 r.muscle_force_n[0], r.muscle_force_n[1], r.muscle_force_n[2], r.human_torque[0],
-                 r.human_torque[1], r.external_torque[0], r.external_torque[1], r.external_force_n, c.flags);
+    char* p = line.data();
+    char* const end = line.data() + line.size();
+    auto put = [&](double v, std::chars_format fmt, int precision) {
+      p = std::to_chars(p, end, v, fmt, precision).ptr;
+      *p++ = ',';
+    };
+    put(r.t_s, kFixed, 4);
+    for (int j = 0; j < 2; ++j) put(rad2deg(r.q_desired[j]), kFixed, 5);
+    for (int j = 0; j < 2; ++j) put(rad2deg(r.q_measured[j]), kFixed, 5);
+    for (int j = 0; j < 2; ++j) put(rad2deg(r.q_true[j]), kFixed, 5);
+    for (int j = 0; j < 3; ++j) put(r.x_desired[j] * 1e3, kFixed, 4);
+    for (int j = 0; j < 3; ++j) put(r.x_measured[j] * 1e3, kFixed, 4);
+    for (int j = 0; j < 2; ++j) put(rad2deg(r.q_measured[j] - r.q_desired[j]), kFixed, 5);
+    for (int j = 0; j < 2; ++j) put(c.s[j], kGeneral, 6);
+    for (int j = 0; j < 2; ++j) put(c.tau[j], kGeneral, 6);
+    for (int j = 0; j < 2; ++j) put(c.tau_achieved[j], kGeneral, 6);
+    for (int j = 0; j < 2; ++j) put(c.tau_d_hat[j], kGeneral, 6);
+    for (int j = 0; j < 2; ++j) put(c.beta_hat[j], kGeneral, 6);
+    for (int j = 0; j < 3; ++j) put(c.force_n[j], kFixed, 3);
+    for (int j = 0; j < 3; ++j) put(pa2bar(c.pressure_cmd_pa[j]), kFixed, 5);
+    for (int j = 0; j < 3; ++j) put(pa2bar(r.pressure_pa[j]), kFixed, 5);
+    for (int j = 0; j < 3; ++j) put(c.command.voltage_v[j], kFixed, 5);
+    for (int j = 0; j < 3; ++j) put(r.muscle_force_n[j], kFixed, 3);
+    for (int j = 0; j < 2; ++j) put(r.human_torque[j], kGeneral, 6);
+    for (int j = 0; j < 2; ++j) put(r.external_torque[j], kGeneral, 6);
+    put(r.external_force_n, kGeneral, 4);
+    p = std::to_chars(p, end, c.flags).ptr;
+    *p++ = '\n';
+    std::fwrite(line.data(), 1, static_cast<std::size_t>(p - line.data()), f);
   }
   const bool ok = std::ferror(f) == 0;
   return std::fclose(f) == 0 && ok;
