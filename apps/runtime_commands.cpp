@@ -111,6 +111,13 @@ int cmd_run(runtime::RunRequest req, bool quiet, bool json) {
     fmt::print("{}: {} on {} ({}), {} cycles, {} overruns, {} records dropped\n", out.scenario, out.controller,
                out.backend, req.fast ? "fast mode" : "real time", s.cycles, s.overruns, out.ring_dropped);
     if (out.controller != "open-loop") fmt::print("  max |q - q_d| {:.3f} deg\n", rad2deg(s.max_abs_error_rad));
+    if (out.link) {
+      const auto& l = *out.link;
+      fmt::print("  link: {} measurement frames, {} lost, {} reordered, {} duplicates, {} rejected; {} stale reads; "
+                 "oldest sample {} periods\n",
+                 l.measurements, l.lost, l.reordered, l.duplicates, l.rejected, out.health.stale_reads,
+                 l.max_age_cycles);
+    }
     const int sig = g_stop_signal.load();
     if (out.reason == runtime::StopReason::kFault) {
       fmt::print("  stopped on a fault: {} (valves vented); report: {}\n", out.fault,

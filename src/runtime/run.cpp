@@ -233,7 +233,8 @@ RunOutcome run(const RunRequest& req, const experiment::ControllerMaker& maker, 
   } else if (safety->state() != SafetyLevel::kOk) {
     out.fault_during_stop = safety->fault_name();  // raised while the stop ramp was running, not yet latched
   }
-  hw->shutdown();
+  hw->shutdown();  // a last vent to the box
+  if (const auto* udp = dynamic_cast<const UdpBackend*>(hw.get())) out.link = udp->link();  // that vent included
 
   nlohmann::json j;
   j["scenario"] = scenario.name;
@@ -261,6 +262,37 @@ RunOutcome run(const RunRequest& req, const experiment::ControllerMaker& maker, 
               {"flushes", out.log.flushes},
               {"errors", out.log.sink_errors}};
   j["fault_reports"] = out.fault_reports;
+  const HardwareHealth& h = out.health;
+  j["hardware"] = {{"reads", h.reads},   {"stale_reads", h.stale_reads},     {"writes", h.writes},
+                   {"vented_writes", h.vented_writes}, {"write_failures", h.write_failures}, {"faults", h.faults}};
+  if (out.link) {
+    const UdpLinkStats& l = *out.link;
+    nlohmann::json by_status = nlohmann::json::object();
+    for (std::size_t i = 0; i < l.rejected_by_status.size(); ++i) {
+      if (l.rejected_by_status[i] > 0) by_status[to_string(static_cast<FrameStatus>(i))] = l.rejected_by_status[i];
+    }
+    j["link"] = {{"datagrams", l.datagrams},
+                 {"measurements", l.measurements},
+                 {"delivered", l.delivered},
+                 {"lost", l.lost},
+                 {"reordered", l.reordered},
+                 {"duplicates", l.duplicates},
+                 {"too_old", l.too_old},
+                 {"superseded", l.superseded},
+                 {"late", l.late},
+                 {"aged_out", l.aged_out},
+                 {"rejected", l.rejected},
+                 {"rejected_by_status", by_status},
+                 {"unexpected", l.unexpected},
+                 {"timeouts", l.timeouts},
+                 {"receive_errors", l.receive_errors},
+                 {"commands_sent", l.commands_sent},
+                 {"send_failures", l.send_failures},
+                 {"box_holding", l.box_holding},
+                 {"box_vented", l.box_vented},
+                 {"newest_sequence", l.newest_sequence},
+                 {"max_age_cycles", l.max_age_cycles}};
+  }
   j["max_abs_error_deg"] = rad2deg(s.max_abs_error_rad);
   if (!req.fast && s.cycles > 1) {
     j["period_ms"] = {{"min", s.min_period_s * 1e3}, {"max", s.max_period_s * 1e3}};

@@ -104,6 +104,10 @@ TEST(Run, OpenLoopScenarioInFastMode) {
   EXPECT_EQ(j["mode"], "fast");
   EXPECT_EQ(j["cycles"], 1800);
   EXPECT_LE(j["stop"]["ramp_s"].get<double>(), 0.3);
+  EXPECT_GE(j["hardware"]["reads"].get<std::uint64_t>(), 1800u);
+  EXPECT_EQ(j["hardware"]["write_failures"].get<std::uint64_t>(), 0u);
+  EXPECT_FALSE(j.contains("link")) << "the in-process robot has no link";
+  EXPECT_FALSE(out.link.has_value());
   EXPECT_FALSE(fs::exists(dir / "fault_report.json"));
   fs::remove_all(dir);
 }

@@ -643,6 +643,22 @@ TEST(UdpRealTime, RunDrivesTheBoxThroughTheBackendMaker) {
   EXPECT_TRUE(out.reason == StopReason::kDuration || out.reason == StopReason::kFault) << to_string(out.reason);
   EXPECT_GT(server.stats().commands, out.stats.cycles / 2) << "the loop's commands went to the box";
   EXPECT_TRUE(fs::exists(out.log_path));
+  // The link's counters are in the outcome and in summary.json, and agree with what the box did.
+  ASSERT_TRUE(out.link.has_value());
+  // The box was stopped right after the run: it may not have taken the last few datagrams.
+  EXPECT_GE(out.link->commands_sent, server.stats().commands);
+  EXPECT_LE(out.link->commands_sent, server.stats().commands + 5);
+  EXPECT_LE(out.link->measurements, server.stats().frames_sent);
+  EXPECT_GT(out.link->delivered, out.stats.cycles / 2);
+  std::ifstream sf(out.summary_path);
+  const nlohmann::json j = nlohmann::json::parse(sf);
+  ASSERT_TRUE(j.contains("link")) << j.dump();
+  EXPECT_EQ(j["link"]["commands_sent"].get<std::uint64_t>(), out.link->commands_sent);
+  EXPECT_EQ(j["link"]["lost"].get<std::uint64_t>(), out.link->lost);
+  EXPECT_EQ(j["link"]["measurements"].get<std::uint64_t>(), out.link->measurements);
+  EXPECT_EQ(j["link"]["rejected"].get<std::uint64_t>(), 0u);
+  EXPECT_EQ(j["hardware"]["reads"].get<std::uint64_t>(), out.health.reads);
+  EXPECT_EQ(j["hardware"]["stale_reads"].get<std::uint64_t>(), out.health.stale_reads);
 
   // A bad address is refused before anything moves.
   req.backend = "udp://127.0.0.1:0";

@@ -9,6 +9,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <functional>
+#include <optional>
 #include <map>
 #include <memory>
 #include <string>
@@ -16,6 +17,7 @@
 
 #include "softankle/control/controller.hpp"
 #include "softankle/experiment/simulate.hpp"
+#include "softankle/runtime/udp_backend.hpp"
 #include "softankle/runtime/hardware_interface.hpp"
 #include "softankle/runtime/log_ring.hpp"
 #include "softankle/runtime/loop.hpp"
@@ -76,6 +78,7 @@ struct RunOutcome {
   StopReason reason = StopReason::kNone;
   LoopStats stats;
   HardwareHealth health;
+  std::optional<UdpLinkStats> link;  ///< the udp backend's link counters (none for the in-process backend)
   LogWriterStats log;
   std::uint64_t ring_dropped = 0;
   std::string scenario, controller, backend;
