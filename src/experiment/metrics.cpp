@@ -169,6 +169,15 @@ StepMetrics step_metrics(std::span<const double> t, std::span<const double> y, d
       break;
     }
   }
+  // First entry into the band.
+  m.first_in_band_s = t_end - t_step;
+  for (std::size_t k = first; k < n; ++k) {
+    if (std::abs(y[k] - y1) <= m.band) {
+      m.first_in_band_s = t[k] - t_step;
+      m.entered = true;
+      break;
+    }
+  }
   // Response time: the start of the final run of samples inside the band.
   std::size_t last_out = n;  // index of the last sample outside the band
   for (std::size_t k = n; k-- > first;) {

@@ -110,9 +110,11 @@ std::string step_section(const ReproduceResult& r) {
       "The desired pose jumps from the home pose to θ = {:g}°, φ = {:g}° at t = {:g} s; the run ends at {:g} s. Per "
       "actuator: delay = time to 10 % of the actuator's step; response time = time until the position enters, and "
       "stays in, a ±{:g} % band (of the largest actuator step, here ±{} mm); overshoot beyond the target; "
-      "steady-state max error over the last 5 s. The table shows how fast each controller gets there and how still "
-      "it then holds the pose (a controller that chatters never stays in the band: its response time is then the "
-      "time to the end of the run, marked \"not settled\").\n\n",
+      "steady-state max error over the last 5 s; first in band = time until the position first enters the band. The "
+      "table shows how fast each controller gets there and how still it then holds the pose. A controller that "
+      "chatters across the band's edge keeps leaving it, so its response time runs to nearly the end of the run "
+      "(\"not settled\" if it is outside at the end); its first entry is then the closer counterpart of the paper's "
+      "≈ 1.5 s for BS-SMC, which the paper says always vibrated near the target.\n\n",
       pr.step_target_deg[0], pr.step_target_deg[1], pr.step_time_s, step_duration_s(pr),
       100.0 * pr.step_band_fraction,
       f2([&] {
@@ -121,33 +123,36 @@ std::string step_section(const ReproduceResult& r) {
         }
         return kNaN;
       }()));
-  s += row({"Method", "Actuator", "Delay (s)", "Response time (s)", "Overshoot (mm)", "Steady-state max error (mm)"});
-  s += rule(6);
+  s += row({"Method", "Actuator", "Delay (s)", "Response time (s)", "First in band (s)", "Overshoot (mm)",
+            "Steady-state max error (mm)"});
+  s += rule(7);
   s += row({"BS-SMC (paper)", "all", fmt::format("< {:g}", p.step_delay_below_s),
-            fmt::format("≈ {:g}", p.step_response_time_s), "*", fmt::format("{:g}", p.step_steady_max_error_mm)});
-  s += row({"ABS-SMC (paper)", "all", fmt::format("< {:g}", p.step_delay_below_s), kWithheld, kWithheld, kWithheld});
+            fmt::format("≈ {:g}", p.step_response_time_s), "", "*", fmt::format("{:g}", p.step_steady_max_error_mm)});
+  s += row({"ABS-SMC (paper)", "all", fmt::format("< {:g}", p.step_delay_below_s), kWithheld, "", kWithheld,
+            kWithheld});
   for (const auto& c : r.options.controllers) {
     const RunRecord* run = r.find(Experiment::kStep, c);
     if (run == nullptr || !run->step) continue;
     for (std::size_t i = 0; i < 3; ++i) {
       const StepMetrics& m = run->step->actuator[i];
       s += row({sim_label(c), std::to_string(i + 1), m.reached ? f2(m.delay_s) : "not reached",
-                m.settled ? f2(m.response_time_s) : f2(m.response_time_s) + " (not settled)", f2(m.overshoot),
-                f2(m.steady_max_error)});
+                m.settled ? f2(m.response_time_s) : f2(m.response_time_s) + " (not settled)",
+                m.entered ? f2(m.first_in_band_s) : "never", f2(m.overshoot), f2(m.steady_max_error)});
     }
   }
   s += "\nThe same figures for the platform's angles (band ±" + fmt::format("{:g}", 100.0 * pr.step_band_fraction) +
        " % of each angle's step):\n\n";
-  s += row({"Method", "Angle", "Delay (s)", "Response time (s)", "Overshoot (deg)", "Steady-state max error (deg)"});
-  s += rule(6);
+  s += row({"Method", "Angle", "Delay (s)", "Response time (s)", "First in band (s)", "Overshoot (deg)",
+            "Steady-state max error (deg)"});
+  s += rule(7);
   for (const auto& c : r.options.controllers) {
     const RunRecord* run = r.find(Experiment::kStep, c);
     if (run == nullptr || !run->step) continue;
     for (std::size_t j = 0; j < 2; ++j) {
       const StepMetrics& m = run->step->angle[j];
       s += row({sim_label(c), j == 0 ? "θ" : "φ", m.reached ? f2(m.delay_s) : "not reached",
-                m.settled ? f2(m.response_time_s) : f2(m.response_time_s) + " (not settled)", f2(m.overshoot),
-                f2(m.steady_max_error)});
+                m.settled ? f2(m.response_time_s) : f2(m.response_time_s) + " (not settled)",
+                m.entered ? f2(m.first_in_band_s) : "never", f2(m.overshoot), f2(m.steady_max_error)});
     }
   }
   return s + "\n";
@@ -448,11 +453,12 @@ nlohmann::json pct_json(const PercentMetrics& p) {
 template <std::size_t N>
 nlohmann::json step_json(const std::array<StepMetrics, N>& s) {
   nlohmann::json j;
-  std::array<double, N> d{}, rt{}, os{}, ss{};
+  std::array<double, N> d{}, rt{}, fb{}, os{}, ss{};
   nlohmann::json reached = nlohmann::json::array(), settled = nlohmann::json::array();
   for (std::size_t i = 0; i < N; ++i) {
     d[i] = s[i].delay_s;
     rt[i] = s[i].response_time_s;
+    fb[i] = s[i].first_in_band_s;
     os[i] = s[i].overshoot;
     ss[i] = s[i].steady_max_error;
     reached.push_back(s[i].reached);
@@ -460,6 +466,7 @@ nlohmann::json step_json(const std::array<StepMetrics, N>& s) {
   }
   j["delay_s"] = arr(d);
   j["response_time_s"] = arr(rt);
+  j["first_in_band_s"] = arr(fb);
   j["reached"] = reached;
   j["settled"] = settled;
   j["_os"] = arr(os);

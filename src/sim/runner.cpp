@@ -100,7 +100,7 @@ RunResult run(const RunSetup& setup, control::Controller* controller, const Refe
   std::size_t next_progress = 0;
   for (std::size_t k = 0; k < n; ++k) {
     const double t = static_cast<double>(k) * period;
-    LogRow row;
+    LogRow& row = res.rows.emplace_back();  // filled in place (reserved above: no reallocation)
     row.t_s = t;
     if (controller) {
       const control::Reference ref = reference ? reference(t) : control::Reference{};
@@ -131,7 +131,6 @@ RunResult run(const RunSetup& setup, control::Controller* controller, const Refe
     row.external_torque = ps.external.force_fixed.squaredNorm() > 0.0
                               ? model::point_force_torque(ps.x.q, ps.external.point_moving, ps.external.force_fixed)
                               : Vec2::Zero();
-    res.rows.push_back(row);
 
     plant.step(row.control.command);
     plant.measure(&meas);

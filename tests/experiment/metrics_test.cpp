@@ -106,6 +106,8 @@ TEST(ExperimentMetrics, StepOfAFirstOrderLag) {
   EXPECT_TRUE(m.settled);
   EXPECT_NEAR(m.delay_s, tau * std::log(1.0 / 0.9), 1e-3);      // 10 % of the way
   EXPECT_NEAR(m.response_time_s, tau * std::log(20.0), 1e-3);   // into the 5 % band
+  EXPECT_TRUE(m.entered);
+  EXPECT_NEAR(m.first_in_band_s, m.response_time_s, 1e-9) << "a monotonic approach stays once in";
   EXPECT_EQ(m.overshoot, 0.0);
   EXPECT_NEAR(m.steady_max_error, std::exp(-(5.0 - ts) / tau), 1e-6);  // the last 5 s start at t = 5
   EXPECT_NEAR(m.band, 0.05, 1e-15);
@@ -142,9 +144,14 @@ TEST(ExperimentMetrics, StepThatNeverSettlesOrNeverMoves) {
   const StepMetrics m = step_metrics(t, osc, 1.0, 0.0, 1.0);
   EXPECT_FALSE(m.settled);
   EXPECT_NEAR(m.response_time_s, 9.0, 1e-9);
+  // 1 + 0.2 cos(2 pi t) first comes within 0.05 of 1 where cos = 0.25 going down: t = 1 + acos(0.25) / (2 pi).
+  EXPECT_TRUE(m.entered);
+  EXPECT_NEAR(m.first_in_band_s, std::acos(0.25) / (2 * kPi), 0.011);
   EXPECT_NEAR(m.steady_max_error, 0.2, 1e-3);
   const StepMetrics f = step_metrics(t, flat, 1.0, 0.0, 1.0);
   EXPECT_FALSE(f.reached);
+  EXPECT_FALSE(f.entered);
+  EXPECT_NEAR(f.first_in_band_s, 9.0, 1e-9);
   EXPECT_NEAR(f.delay_s, 9.0, 1e-9);
   EXPECT_NEAR(f.steady_max_error, 1.0, 1e-12);
 }

@@ -61,11 +61,14 @@ struct StepOptions {
 struct StepMetrics {
   double delay_s = 0.0;          ///< from the step to the first sample at delay_fraction of the step [s]
   double response_time_s = 0.0;  ///< from the step until the signal enters the band and stays in it [s]
+  double first_in_band_s = 0.0;  ///< from the step to the first sample inside the band [s] (time to the end if none):
+                                 ///< for a controller that chatters across the band's edge, the time to get there
   double overshoot = 0.0;        ///< largest excursion beyond the target in the step's direction, >= 0 (signal units)
   double steady_max_error = 0.0; ///< max |y - y1| over the steady window (signal units)
   double band = 0.0;             ///< half-width of the band used (signal units)
   bool reached = false;          ///< delay threshold reached (else delay_s = time to the end)
   bool settled = false;          ///< in the band at the end (else response_time_s = time to the end)
+  bool entered = false;          ///< some sample after the step was inside the band (else first_in_band_s = to the end)
 };
 
 /// Step figures of a signal y(t) (t increasing) that should jump from y0 to y1 at t_step.
