@@ -16,6 +16,21 @@ using config::YamlReader;
 
 const std::vector<std::string> kKinds = {"bs-smc", "abs-smc", "pid", "actuator-pid"};
 constexpr const char* kOracleSuffix = "-oracle";
+// Named variants: a kind with its own shipped file (config/controllers/<name>.yaml).
+struct Variant {
+  const char* name;
+  const char* kind;
+};
+constexpr Variant kVariants[] = {{"abs-smc-bounded", "abs-smc"}};
+
+/// The kind of a (suffix-free) name: itself, or the variant's kind.
+std::string kind_of(const std::string& base) {
+  for (const Variant& v : kVariants) {
+    if (base == v.name) return v.kind;
+  }
+  return base;
+}
+
 
 /// Strips "-oracle"; *oracle says whether it was there.
 std::string base_name(const std::string& name, bool* oracle) {
@@ -150,17 +165,20 @@ void report_conditions(YamlReader& r, const ControllerConfig& c) {
 }  // namespace
 
 std::vector<std::string> controller_names() {
-  return {"bs-smc", "abs-smc", "pid", "actuator-pid", "bs-smc-oracle", "abs-smc-oracle"};
+  return {"bs-smc",        "abs-smc",        "abs-smc-bounded",        "pid", "actuator-pid",
+          "bs-smc-oracle", "abs-smc-oracle", "abs-smc-bounded-oracle"};
 }
 
 ControllerConfig default_controller_config(const std::string& name) {
   bool oracle = false;
-  const std::string kind = base_name(name, &oracle);
+  const std::string base = base_name(name, &oracle);
+  const std::string kind = kind_of(base);
   if (!known_kind(kind) || (oracle && kind != "bs-smc" && kind != "abs-smc"))
     throw std::invalid_argument("unknown controller \"" + name + "\"; known: " + joined_names());
   ControllerConfig c;
   c.kind = kind;
   c.oracle = oracle;
+  if (base == "abs-smc-bounded") c.smc.adaptive.law = AdaptiveLaw::kBounded;
   return c;
 }
 
@@ -175,9 +193,16 @@ ControllerConfig load_controller_config(const std::string& path) {
 
 ControllerConfig load_named_controller_config(const std::string& name) {
   bool oracle = false;
-  const std::string kind = base_name(name, &oracle);
+  const std::string base = base_name(name, &oracle);
   default_controller_config(name);  // validates the name
-  ControllerConfig c = load_controller_config(config::config_path("controllers/" + kind + ".yaml"));
+  const std::string file = config::config_path("controllers/" + base + ".yaml");
+  ControllerConfig c = load_controller_config(file);
+  if (c.kind != kind_of(base)) {
+    throw config::ConfigError({{file, "controller", c.kind, "\"" + kind_of(base) + "\" (the file of " + base + ")"}});
+  }
+  if (base == "abs-smc-bounded" && c.smc.adaptive.law != AdaptiveLaw::kBounded) {
+    throw config::ConfigError({{file, "adaptive.law", to_string(c.smc.adaptive.law), "bounded (abs-smc-bounded)"}});
+  }
   c.oracle = c.oracle || oracle;
   return c;
 }
@@ -201,11 +226,15 @@ std::vector<GainCondition> gains_check(const std::string& path) {
 std::unique_ptr<Controller> make_controller(const std::string& name, const ControllerConfig& cfg,
                                             const model::RobotParams& model) {
   bool oracle_name = false;
-  const std::string kind = base_name(name, &oracle_name);
+  const std::string kind = kind_of(base_name(name, &oracle_name));
   default_controller_config(name);  // validates the name
   if (cfg.kind != kind)
     throw std::invalid_argument("controller \"" + name + "\" given a configuration for \"" + cfg.kind + "\"");
   const bool oracle = oracle_name || cfg.oracle;
+  bool ignored = false;
+  if (base_name(name, &ignored) == "abs-smc-bounded" && cfg.smc.adaptive.law != AdaptiveLaw::kBounded)
+    throw std::invalid_argument("controller \"" + name + "\" given a configuration whose adaptive law is " +
+                                to_string(cfg.smc.adaptive.law) + ", not bounded");
   if (kind == "bs-smc") return std::make_unique<SmcController>(SmcVariant::kBsSmc, cfg.smc, model, oracle);
   if (kind == "abs-smc") return std::make_unique<SmcController>(SmcVariant::kAbsSmc, cfg.smc, model, oracle);
   if (oracle) throw std::invalid_argument("an oracle is defined for bs-smc and abs-smc only, not " + kind);

@@ -188,6 +188,7 @@ SmcController::SmcController(SmcVariant variant, const SmcConfig& cfg, const mod
 
 const char* SmcController::name() const noexcept {
   if (variant_ == SmcVariant::kBsSmc) return oracle_ ? "bs-smc-oracle" : "bs-smc";
+  if (cfg_.adaptive.law == AdaptiveLaw::kBounded) return oracle_ ? "abs-smc-bounded-oracle" : "abs-smc-bounded";
   return oracle_ ? "abs-smc-oracle" : "abs-smc";
 }
 

@@ -200,7 +200,7 @@ TEST(Factory, GainsCheckListsEveryConditionWithoutThrowingOnViolations) {
 }
 
 TEST(Factory, NamesOraclesAndMismatches) {
-  EXPECT_EQ(controller_names().size(), 6u);
+  EXPECT_EQ(controller_names().size(), 8u);
   for (const auto& name : controller_names()) {
     const ControllerConfig c = default_controller_config(name);
     const auto ctl = make_controller(name, c, kRobot);
@@ -212,6 +212,18 @@ TEST(Factory, NamesOraclesAndMismatches) {
   EXPECT_TRUE(default_controller_config("bs-smc-oracle").oracle);
   EXPECT_TRUE(load_named_controller_config("bs-smc-oracle").oracle);
   EXPECT_EQ(load_named_controller_config("actuator-pid").kind, "actuator-pid");
+  // abs-smc-bounded: abs-smc's file with the bounded law, and nothing else different.
+  const ControllerConfig bounded = load_named_controller_config("abs-smc-bounded");
+  const ControllerConfig paper = load_named_controller_config("abs-smc");
+  EXPECT_EQ(bounded.kind, "abs-smc");
+  EXPECT_EQ(bounded.smc.adaptive.law, AdaptiveLaw::kBounded);
+  EXPECT_EQ(paper.smc.adaptive.law, AdaptiveLaw::kPaper);
+  EXPECT_EQ(bounded.smc.gains.h, paper.smc.gains.h);
+  EXPECT_EQ(bounded.smc.observer.xi2, paper.smc.observer.xi2);
+  EXPECT_EQ(bounded.smc.adaptive.max_delta, paper.smc.adaptive.max_delta);
+  EXPECT_STREQ(make_controller("abs-smc-bounded", bounded, kRobot)->name(), "abs-smc-bounded");
+  EXPECT_THROW(make_controller("abs-smc-bounded", paper, kRobot), std::invalid_argument);
+  EXPECT_TRUE(load_named_controller_config("abs-smc-bounded-oracle").oracle);
   EXPECT_THROW(make_controller("abs-smc", default_controller_config("bs-smc"), kRobot), std::invalid_argument);
   EXPECT_THROW(make_controller("lqr", default_controller_config("bs-smc"), kRobot), std::invalid_argument);
   EXPECT_THROW(default_controller_config("pid-oracle"), std::invalid_argument);

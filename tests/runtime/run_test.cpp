@@ -7,15 +7,19 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <thread>
 
 #include "runtime/runtime_test_support.hpp"
 #include "softankle/config/loader.hpp"
+#include "softankle/experiment/simulate.hpp"
 #include "softankle/runtime/run.hpp"
 #include "softankle/runtime/sim_backend.hpp"
 
@@ -373,6 +377,54 @@ TEST(RunCommand, BadInputExitsWithTwo) {
     EXPECT_EQ(wait_exit(c.pid), 2) << args.back() << ": " << slurp(c.out_file);
   }
   EXPECT_FALSE(fs::exists(dir / "out" / "log.csv"));
+  fs::remove_all(dir);
+}
+
+// A session longer than the paper's 40-s experiments, under the supervisor, with subject 1 on the paper's sine. The
+// paper's adaptive law only raises the switching gain, so ABS-SMC's valve commands step further each cycle as the
+// session goes on (wind-up); the bounded law keeps them where they were. abs-smc-bounded runs the whole session
+// without a fault (docs/controllers.md, "Long sessions").
+TEST(Run, LongSessionsWindUpThePapersAdaptiveLawButNotTheBoundedOne) {
+  const fs::path dir = temp_dir("long");
+  const std::string scenario = write_file(dir / "long.yaml", R"(name: long-session
+duration_s: 80
+seed: 1
+subject:
+  id: 1
+trajectory:
+  kind: sine
+  amplitude_deg: [10.0, 10.0]
+  frequency_hz: 0.1
+  approach_s: 2.0
+)");
+  // Largest per-cycle step of the controller's valve commands in [from, to) s of the log.
+  auto largest_step = [](const CsvLog& log, double from, double to) {
+    const std::size_t t = col(log, "t_s");
+    const std::size_t u[3] = {col(log, "u1_ctrl_V"), col(log, "u2_ctrl_V"), col(log, "u3_ctrl_V")};
+    double worst = 0.0;
+    for (std::size_t k = 1; k < log.rows.size(); ++k) {
+      if (log.rows[k][t] < from || log.rows[k][t] >= to) continue;
+      for (std::size_t c : u) worst = std::max(worst, std::abs(log.rows[k][c] - log.rows[k - 1][c]));
+    }
+    return worst;
+  };
+  std::map<std::string, RunOutcome> out;
+  std::map<std::string, std::pair<double, double>> steps;  // early (5-15 s), late (45-55 s)
+  for (const std::string name : {"abs-smc", "abs-smc-bounded"}) {
+    RunRequest req;
+    req.scenario_path = scenario;
+    req.out_dir = (dir / name).string();
+    req.fast = true;
+    req.controller = name;
+    out[name] = run(req, experiment::default_controller_maker(), default_backends());
+    const CsvLog log = read_log_csv(out[name].log_path);
+    steps[name] = {largest_step(log, 5.0, 15.0), largest_step(log, 45.0, 55.0)};
+  }
+  EXPECT_GT(steps["abs-smc"].second, 1.8 * steps["abs-smc"].first) << "the paper's law winds up";
+  EXPECT_LT(steps["abs-smc-bounded"].second, 1.3 * steps["abs-smc-bounded"].first) << "the bounded law does not";
+  EXPECT_EQ(out["abs-smc-bounded"].reason, StopReason::kDuration) << out["abs-smc-bounded"].fault;
+  EXPECT_EQ(out["abs-smc-bounded"].stats.cycles, 80300u) << "80 s and the 0.3-s stop ramp";
+  EXPECT_LT(rad2deg(out["abs-smc-bounded"].stats.max_abs_error_rad), 3.0);
   fs::remove_all(dir);
 }
 
