@@ -55,12 +55,14 @@ control::Trajectory bench_trajectory() {
   return control::Trajectory::paper_sine(p).with_approach(Vec2::Zero(), 2.0);
 }
 
-/// ABS-SMC from the shipped configuration; if it cannot be built, a fixed-pressure player (said in the label).
+/// ABS-SMC with the bounded adaptive law (abs-smc-bounded: the paper's law winds up over runs longer than a minute
+/// and the supervisor then stops it, docs/controllers.md "Long sessions") from the shipped configuration; if it
+/// cannot be built, a fixed-pressure player (said in the label).
 std::unique_ptr<control::Controller> bench_controller(const sim::RunSetup& setup, std::string* label) {
   try {
-    auto c = experiment::default_controller_maker()("abs-smc", "", setup);
+    auto c = experiment::default_controller_maker()("abs-smc-bounded", "", setup);
     if (c) {
-      *label = "abs-smc";
+      *label = "abs-smc-bounded";
       return c;
     }
   } catch (const std::exception&) {

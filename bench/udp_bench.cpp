@@ -65,9 +65,9 @@ control::Trajectory bench_trajectory() {
 
 std::unique_ptr<control::Controller> bench_controller(const sim::RunSetup& setup, std::string* label) {
   try {
-    auto c = experiment::default_controller_maker()("abs-smc", "", setup);
+    auto c = experiment::default_controller_maker()("abs-smc-bounded", "", setup);
     if (c) {
-      *label = "abs-smc";
+      *label = "abs-smc-bounded";
       return c;
     }
   } catch (const std::exception&) {
