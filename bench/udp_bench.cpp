@@ -35,49 +35,16 @@
 #include "softankle/runtime/udp_backend.hpp"
 #include "softankle/sim/runner.hpp"
 
+#include "runtime_workload.hpp"
+
 using namespace softankle;
 
 namespace {
 
-double bench_seconds() {
-  const char* env = std::getenv("SOFTANKLE_BENCH_SECONDS");
-  const double s = env != nullptr ? std::atof(env) : 60.0;
-  return s > 0.0 ? s : 60.0;
-}
-
-/// Subject 1, the paper's sine after a 2 s approach (as runtime_bench).
-sim::RunSetup bench_setup() {
-  sim::Scenario sc;
-  sc.name = "udp-bench";
-  sc.duration_s = 1e6;
-  sc.seed = 1;
-  sc.subject_id = 1;
-  return sim::prepare_run(sc);
-}
-
-control::Trajectory bench_trajectory() {
-  control::PaperSineParams p;
-  p.amplitude_rad = deg2rad(10.0);
-  p.frequency_hz = 0.1;
-  p.duration_s = 1e6;
-  return control::Trajectory::paper_sine(p).with_approach(Vec2::Zero(), 2.0);
-}
-
-std::unique_ptr<control::Controller> bench_controller(const sim::RunSetup& setup, std::string* label) {
-  try {
-    auto c = experiment::default_controller_maker()("abs-smc-bounded", "", setup);
-    if (c) {
-      *label = "abs-smc-bounded";
-      return c;
-    }
-  } catch (const std::exception&) {
-  }
-  sim::OpenLoop ol;
-  ol.pressure_mode = true;
-  for (auto& m : ol.muscles) m.value = 1.3;
-  *label = "fixed-pressure";
-  return std::make_unique<runtime::OpenLoopPlayer>(ol, setup.nominal.valve);
-}
+using bench::bench_controller;
+using bench::bench_seconds;
+using bench::bench_trajectory;
+sim::RunSetup bench_setup() { return bench::bench_setup("udp-bench"); }
 
 void us_counter(benchmark::State& st, const char* name, double seconds) {
   st.counters[name] = benchmark::Counter(seconds * 1e6);
