@@ -53,7 +53,7 @@ Vec2 misalignment_torque(const model::Subject& s, const Vec2& q, const Vec2& qd,
 }
 }  // namespace
 
-namespace {
+
 // Everything that depends on the pose only, computed once per derivative evaluation (two sine-cosine pairs, or
 // none when a nearby reference pose is given).
 //   R = [cp, sp st, sp ct; 0, ct, -st; -sp, cp st, cp ct]   (model::rotation: R_y(phi) R_x(theta))
@@ -61,8 +61,10 @@ namespace {
 //   R b = (A, v, B),   dR/dtheta b = (sp v, -w, cp v),   dR/dphi b = (B, 0, -A),
 // which costs 8 products against 27 for each matrix-vector product (Plant.FusedDerivativeEqualsTheModelFunctions
 // checks the derivative built on it against model::rotation and the other model functions).
-struct PoseTerms {
+struct Plant::PoseTerms {
   double ct, st, cp, sp;
+  PoseTerms(double c_theta, double s_theta, double c_phi, double s_phi)
+      : ct(c_theta), st(s_theta), cp(c_phi), sp(s_phi) {}
   explicit PoseTerms(const Vec2& q)
       : ct(std::cos(q[0])), st(std::sin(q[0])), cp(std::cos(q[1])), sp(std::sin(q[1])) {}
   PoseTerms(const Vec2& q, const PlantInputs& in) {
@@ -105,7 +107,6 @@ struct PoseTerms {
     return J;
   }
 };
-}  // namespace
 
 model::RobotParams make_nominal_robot(const model::RobotParams& robot) {
   model::RobotParams r = robot;
@@ -178,15 +179,14 @@ void Plant::reset(const Vec2& q0, double pretension_n) {
 }
 
 
-PlantContinuous Plant::derivative(const PlantContinuous& x, const PlantInputs& in, double t) const noexcept {
-  (void)t;
+// Inlined into each caller, so that a derivative keeps its terms in registers and drops the outputs it does not use.
+[[gnu::always_inline]] inline void Plant::state_terms(const PlantContinuous& x, const PoseTerms& pose, bool actuated,
+                                                      StateTerms* out) const noexcept {
   const auto& rp = cfg_.robot;
   const auto& e = rp.effects;
-  const PoseTerms pose(x.q, in);
-  PlantContinuous dx;
-  dx.q = x.qd;
+  StateTerms& st = *out;
   Vec2 tau = Vec2::Zero();
-  if (in.actuated) {
+  if (actuated) {
     // Divisions are the slowest arithmetic of the derivative: the invariant ones are made products.
     const double inv_nominal_length = 1.0 / rp.muscle.nominal_length_m;
     for (int i = 0; i < 3; ++i) {
@@ -208,37 +208,35 @@ PlantContinuous Plant::derivative(const PlantContinuous& x, const PlantInputs& i
       const double T = (e.pulley_mu > 0.0) ? model::capstan_platform_tension(e, F, ldot) : F;
       tau[0] -= Ji0 * T;  // tau_w = -J^T T
       tau[1] -= Ji1 * T;
-      dx.hysteresis_z[i] = (e.hysteresis_band > 0.0) ? model::hysteresis_rate(e, x.hysteresis_z[i], kappa_dot) : 0.0;
-      if (state_.faults.burst[iu]) {
-        dx.pressure_pa[i] = -x.pressure_pa[i] / 0.005;
-      } else {
-        dx.pressure_pa[i] = model::valve_pressure_rate(rp.valve, x.pressure_pa[i], in.target_pa[i]) -
-                            state_.faults.leak_per_s[iu] * x.pressure_pa[i];
-      }
+      st.dz[i] = (e.hysteresis_band > 0.0) ? model::hysteresis_rate(e, x.hysteresis_z[i], kappa_dot) : 0.0;
+      st.l[i] = l;
+      st.force[i] = F;
+      st.tension[i] = T;
     }
     tau -= model::joint_friction_torque(e, x.qd);
   } else {
-    dx.pressure_pa.setZero();
-    dx.hysteresis_z.setZero();
+    st.dz.setZero();
+    st.force.setZero();
+    st.tension.setZero();
   }
   if (cfg_.subject) {
     const model::Subject& s = *cfg_.subject;
-    tau += model::passive_torque(s.impedance, s.rom, x.q, x.qd, passive_) + in.profile_torque;
+    st.passive = model::passive_torque(s.impedance, s.rom, x.q, x.qd, passive_);
     // Misaligned ankle centre held by the tissue (see misalignment_torque).
     const Vec3& a = s.ankle_offset;
     const PoseTerms::Rotated ra = pose.rotate(a);
     const Mat32 Ja = pose.point_jacobian(ra);
-    const Vec3 f = -s.tissue_stiffness_n_per_m * (ra.Rb - a) - s.tissue_damping_ns_per_m * (Ja * x.qd);
-    tau += Ja.transpose() * f;
+    st.tissue_force = -s.tissue_stiffness_n_per_m * (ra.Rb - a) - s.tissue_damping_ns_per_m * (Ja * x.qd);
+    st.tissue_torque = Ja.transpose() * st.tissue_force;
+    tau += st.passive + st.tissue_torque;
   }
-  if (state_.external.force_fixed.squaredNorm() > 0.0) {
-    tau += pose.point_jacobian(pose.rotate(state_.external.point_moving)).transpose() * state_.external.force_fixed;
-  }
+  st.tau = tau;
   // Rigid body: M = E^T I E, C from the Christoffel symbols of M (which depends on theta only), G = dV/dq.
   const Mat3& I = body_.inertia_O;
   const double c = pose.ct, sn = pose.st;
-  const double M00 = I(0, 0), M01 = I(0, 1) * c - I(0, 2) * sn;
-  const double M11 = I(1, 1) * c * c - 2.0 * I(1, 2) * c * sn + I(2, 2) * sn * sn;
+  st.m00 = I(0, 0);
+  st.m01 = I(0, 1) * c - I(0, 2) * sn;
+  st.m11 = I(1, 1) * c * c - 2.0 * I(1, 2) * c * sn + I(2, 2) * sn * sn;
   const double D01 = -I(0, 1) * sn - I(0, 2) * c;
   const double D11 = -2.0 * I(1, 1) * c * sn - 2.0 * I(1, 2) * (c * c - sn * sn) + 2.0 * I(2, 2) * sn * c;
   // C qd with D = dM/dtheta, D00 = 0: (C qd)_0 = -D11 qd1^2 / 2, (C qd)_1 = D01 qd0^2 + D11 qd0 qd1.
@@ -246,11 +244,46 @@ PlantContinuous Plant::derivative(const PlantContinuous& x, const PlantInputs& i
   const Vec2 Cqd(-0.5 * D11 * qd1 * qd1, D01 * qd0 * qd0 + D11 * qd0 * qd1);
   const double mg = body_.mass_kg * kGravity;
   const PoseTerms::Rotated rc = pose.rotate(body_.com);
-  const Vec2 G(mg * rc.dRt_b.z(), mg * rc.dRp_b.z());  // dV/dq with V = m g (R c)_z
-  const Vec2 rhs = tau - Cqd - G;
-  const double inv_det = 1.0 / (M00 * M11 - M01 * M01);
-  dx.qd = Vec2((M11 * rhs[0] - M01 * rhs[1]) * inv_det, (M00 * rhs[1] - M01 * rhs[0]) * inv_det);
+  st.bias = Cqd + Vec2(mg * rc.dRt_b.z(), mg * rc.dRp_b.z());  // + G = dV/dq with V = m g (R c)_z
+}
+
+[[gnu::always_inline]] inline PlantContinuous Plant::finish(const PlantContinuous& x, const StateTerms& st,
+                                                            const PoseTerms& pose,
+                                                            const PlantInputs& in) const noexcept {
+  const auto& rp = cfg_.robot;
+  PlantContinuous dx;
+  dx.q = x.qd;
+  dx.hysteresis_z = st.dz;
+  if (in.actuated) {
+    for (int i = 0; i < 3; ++i) {
+      const auto iu = static_cast<std::size_t>(i);
+      if (state_.faults.burst[iu]) {
+        dx.pressure_pa[i] = -x.pressure_pa[i] / 0.005;
+      } else {
+        dx.pressure_pa[i] = model::valve_pressure_rate(rp.valve, x.pressure_pa[i], in.target_pa[i]) -
+                            state_.faults.leak_per_s[iu] * x.pressure_pa[i];
+      }
+    }
+  } else {
+    dx.pressure_pa.setZero();
+  }
+  Vec2 tau = st.tau;
+  if (cfg_.subject) tau += in.profile_torque;
+  if (state_.external.force_fixed.squaredNorm() > 0.0) {
+    tau += pose.point_jacobian(pose.rotate(state_.external.point_moving)).transpose() * state_.external.force_fixed;
+  }
+  const Vec2 rhs = tau - st.bias;
+  const double inv_det = 1.0 / (st.m00 * st.m11 - st.m01 * st.m01);
+  dx.qd = Vec2((st.m11 * rhs[0] - st.m01 * rhs[1]) * inv_det, (st.m00 * rhs[1] - st.m01 * rhs[0]) * inv_det);
   return dx;
+}
+
+PlantContinuous Plant::derivative(const PlantContinuous& x, const PlantInputs& in, double t) const noexcept {
+  (void)t;
+  const PoseTerms pose(x.q, in);
+  StateTerms st;
+  state_terms(x, pose, in.actuated, &st);
+  return finish(x, st, pose, in);
 }
 
 void Plant::step(const ValveCommand& cmd) noexcept {
@@ -301,7 +334,14 @@ void Plant::step(const ValveCommand& cmd) noexcept {
     }
     in.pose_ref_q = x.segment<2>(0);
     auto f = [&](double tt, const X& xx) { return pack(derivative(unpack(xx), in, tt)); };
-    const X xn = rk4_step<10>(f, t, x, h);
+    // The first stage of the period at the state update_outputs() last saw: its state terms are already known.
+    const bool reuse = k == 0 && first_.valid && first_.burst == state_.faults.burst && first_.x.q == state_.x.q &&
+                       first_.x.qd == state_.x.qd && first_.x.pressure_pa == state_.x.pressure_pa &&
+                       first_.x.hysteresis_z == state_.x.hysteresis_z;
+    const X xn = reuse ? rk4_step_given_k1<10>(f, t, x, h,
+                                               pack(finish(state_.x, first_.terms,
+                                                           PoseTerms(first_.ct, first_.st, first_.cp, first_.sp), in)))
+                       : rk4_step<10>(f, t, x, h);
     if (xn.allFinite()) {
       x = xn;
     } else {
@@ -320,42 +360,32 @@ void Plant::step(const ValveCommand& cmd) noexcept {
 }
 
 void Plant::update_outputs(const PlantInputs* pose_ref) noexcept {
-  // What the muscles and the subject do at the present state, and what the sensors see (one pass).
+  // What the muscles and the subject do at the present state, and what the sensors see (one pass); the state terms
+  // are kept as the next period's first RK4 stage.
   const auto& rp = cfg_.robot;
   const PoseTerms pose = pose_ref != nullptr ? PoseTerms(state_.x.q, *pose_ref) : PoseTerms(state_.x.q);
+  FirstStage& fs = first_;
+  state_terms(state_.x, pose, true, &fs.terms);
+  fs.x = state_.x;
+  fs.burst = state_.faults.burst;
+  fs.ct = pose.ct;
+  fs.st = pose.st;
+  fs.cp = pose.cp;
+  fs.sp = pose.sp;
+  fs.valid = true;
+  const StateTerms& st = fs.terms;
   SensorTruth& tr = state_.truth;
-  for (int i = 0; i < 3; ++i) {
-    const auto iu = static_cast<std::size_t>(i);
-    const Vec3& b = rp.geometry.b_moving[iu];
-    const PoseTerms::Rotated rb = pose.rotate(b);
-    const Vec3 L = rb.Rb + rp.geometry.P - rp.geometry.B_fixed[iu];
-    const double l = L.norm();
-    const Vec3 u = L / l;
-    const double ldot = u.dot(rb.dRt_b) * state_.x.qd[0] + u.dot(rb.dRp_b) * state_.x.qd[1];
-    const double kappa = rp.muscle.home_contraction - (l - home_lengths_[i]) / rp.muscle.nominal_length_m;
-    const double F = state_.faults.burst[iu]
-                         ? 0.0
-                         : model::plant_muscle_force(rp.muscle, rp.effects, state_.x.pressure_pa[i], kappa,
-                                                     -ldot / rp.muscle.nominal_length_m, state_.x.hysteresis_z[i]) *
-                               rp.muscle_force_scale[iu];
-    state_.muscle_force_n[i] = F;
-    state_.wire_tension_n[i] = rp.effects.pulley_mu > 0.0 ? model::capstan_platform_tension(rp.effects, F, ldot) : F;
-    tr.actuator_m[i] = home_lengths_[i] - l;
-  }
+  state_.muscle_force_n = st.force;
+  state_.wire_tension_n = st.tension;
+  tr.actuator_m = home_lengths_ - st.l;
   tr.angles_rad = state_.x.q;
   tr.pressure_pa = state_.x.pressure_pa;
   tr.force_n.setZero();
   if (cfg_.subject) {
-    const model::Subject& s = *cfg_.subject;
-    const Vec3& a = s.ankle_offset;
-    const PoseTerms::Rotated ra = pose.rotate(a);
-    const Mat32 Ja = pose.point_jacobian(ra);
-    const Vec3 f = -s.tissue_stiffness_n_per_m * (ra.Rb - a) - s.tissue_damping_ns_per_m * (Ja * state_.x.qd);
-    state_.human_torque = model::passive_torque(s.impedance, s.rom, state_.x.q, state_.x.qd, passive_) +
-                          model::profile_torque(s.torque, state_.t_s) + Ja.transpose() * f;
+    state_.human_torque = st.passive + model::profile_torque(cfg_.subject->torque, state_.t_s) + st.tissue_torque;
     // The force/torque sensor between platform and footplate, tared with the foot at rest at home: it reads the
     // subject's interaction torque (joint axes) and the tissue force in the moving frame.
-    tr.force_n = pose.matrix().transpose() * f;
+    tr.force_n = pose.matrix().transpose() * st.tissue_force;
   } else {
     state_.human_torque.setZero();
   }

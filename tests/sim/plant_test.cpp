@@ -206,6 +206,42 @@ TEST(Plant, SameSeedIsBitIdenticalDifferentSeedDiffers) {
   EXPECT_NE(0, std::memcmp(a.data(), c.data(), a.size() * sizeof(double)));
 }
 
+// The first RK4 stage of a period reuses the state terms update_outputs() computed at the end of the last one
+// (first same as last). A state changed from outside, or a muscle that bursts, between two periods must not get the
+// stale stage: a plant left to notice the change itself steps exactly as one whose outputs were recomputed.
+TEST(Plant, TheReusedFirstStageIsDroppedWhenTheStateOrABurstChanges) {
+  const PlantConfig c = all_effects_with_subject();
+  Plant a(c), b(c);
+  const ValveCommand cmd = hold_command(a);
+  for (int k = 0; k < 20; ++k) {
+    a.step(cmd);
+    b.step(cmd);
+  }
+  auto perturb = [](Plant& p, int what) {
+    if (what == 0) p.mutable_state().x.qd[0] += 0.3;
+    if (what == 1) p.mutable_state().x.pressure_pa[2] *= 1.2;
+    if (what == 2) p.mutable_state().faults.burst[1] = true;
+  };
+  for (int what = 0; what < 3; ++what) {
+    perturb(a, what);
+    perturb(b, what);
+    b.update_outputs();  // b's first stage is recomputed at the changed state; a must notice the change itself
+    a.step(cmd);
+    b.step(cmd);
+    EXPECT_LT((a.state().x.q - b.state().x.q).norm(), 1e-15) << what;
+    EXPECT_LT((a.state().x.qd - b.state().x.qd).norm(), 1e-12) << what;
+    EXPECT_LT((a.state().x.pressure_pa - b.state().x.pressure_pa).norm(), 1e-6) << what;
+  }
+  // And the reuse is exact where nothing changed: a derivative at the present state equals the stage that was kept.
+  Plant fresh(c);
+  for (int k = 0; k < 20; ++k) fresh.step(cmd);
+  Plant copy = fresh;
+  copy.update_outputs();  // recomputed from scratch at the same state
+  fresh.step(cmd);
+  copy.step(cmd);
+  EXPECT_LT((fresh.state().x.qd - copy.state().x.qd).norm(), 1e-12);
+}
+
 TEST(Plant, TrueRobotDiffersFromNominalAsConfigured) {
   const model::RobotParams nom;
   const model::TruthOffsets o;

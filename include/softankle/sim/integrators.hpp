@@ -20,6 +20,15 @@ StateVec<N> rk4_step(F&& f, double t, const StateVec<N>& x, double h) {
   return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
 }
 
+/// The same step with the first stage k1 = f(t, x) already known (first same as last).
+template <int N, typename F>
+StateVec<N> rk4_step_given_k1(F&& f, double t, const StateVec<N>& x, double h, const StateVec<N>& k1) {
+  const StateVec<N> k2 = f(t + 0.5 * h, StateVec<N>(x + 0.5 * h * k1));
+  const StateVec<N> k3 = f(t + 0.5 * h, StateVec<N>(x + 0.5 * h * k2));
+  const StateVec<N> k4 = f(t + h, StateVec<N>(x + h * k3));
+  return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+}
+
 struct AdaptiveOptions {
   double rel_tol = 1e-10;
   double abs_tol = 1e-12;

@@ -103,11 +103,36 @@ class Plant {
   void update_outputs(const PlantInputs* pose_ref = nullptr) noexcept;
 
  private:
+  struct PoseTerms;  // the pose's trigonometry and rotation products (plant.cpp)
+  /// What the derivative needs of the state alone (not of a sub-step's inputs), and what the outputs report.
+  struct StateTerms {
+    Vec2 tau = Vec2::Zero();   ///< generalised torque of the wires, joint friction, passive impedance, tissue
+    Vec2 bias = Vec2::Zero();  ///< C qd + G
+    double m00 = 0.0, m01 = 0.0, m11 = 0.0;  ///< M
+    Vec3 dz = Vec3::Zero();    ///< hysteresis rates
+    Vec3 l = Vec3::Zero(), force = Vec3::Zero(), tension = Vec3::Zero();  ///< wire lengths, muscle forces, tensions
+    Vec2 passive = Vec2::Zero(), tissue_torque = Vec2::Zero();
+    Vec3 tissue_force = Vec3::Zero();  ///< in the fixed frame
+  };
+  /// The state terms of the present state, kept by update_outputs() as the first RK4 stage of the next period
+  /// (first same as last): used when the state and the burst flags are still those it was computed for.
+  struct FirstStage {
+    bool valid = false;
+    PlantContinuous x;
+    std::array<bool, 3> burst{};
+    StateTerms terms;
+    double ct = 1.0, st = 0.0, cp = 1.0, sp = 0.0;
+  };
+  void state_terms(const PlantContinuous& x, const PoseTerms& pose, bool actuated, StateTerms* out) const noexcept;
+  PlantContinuous finish(const PlantContinuous& x, const StateTerms& terms, const PoseTerms& pose,
+                         const PlantInputs& in) const noexcept;
+
   PlantConfig cfg_;
   model::RigidBody body_;
   Vec3 home_lengths_;
   model::PassiveConstants passive_;  ///< the subject's passive-torque constants (neutral offset, end product)
   PlantState state_;
+  FirstStage first_;
 };
 
 /// The true robot of a run: the nominal robot with the truth offsets applied (mass and inertia scaled, centre of
