@@ -121,6 +121,7 @@ SimServerStats SimServer::stats() const noexcept {
   s.holding_ticks = get(counters_.holding_ticks);
   s.vented_ticks = get(counters_.vented_ticks);
   s.last_command_seq = get(counters_.last_command_seq);
+  s.queued = get(counters_.queued);
   return s;
 }
 
@@ -294,6 +295,7 @@ void SimServer::tick(int plant_periods) noexcept {
   }
   bump(counters_.ticks);
   send_due();
+  counters_.queued.store(queued_, std::memory_order_relaxed);
   ++tick_;
 }
 

@@ -190,6 +190,7 @@ TEST(UdpLockstep, LossAndReorderingAreCountedAsTheBoxMadeThem) {
   EXPECT_EQ(l.measurements + l.lost, l.newest_sequence - (L.client->box().next_sequence - 1))
       << "every sequence number is accounted for";
   EXPECT_EQ(s.frames_sent + s.dropped, s.ticks);
+  EXPECT_EQ(s.queued, 0u) << "the flush sent the frame held back";
   // A read that found nothing is a stale read: the base class counted it for the watchdog.
   EXPECT_GT(L.client->health().stale_reads, 0u);
   EXPECT_LE(L.client->health().stale_reads, s.dropped + s.reordered + s.delayed);
@@ -576,7 +577,10 @@ TEST(UdpRealTime, ClosedLoopOverTheSocketWithLossAndReordering) {
   EXPECT_GT(ls.cycles, 100u);
   EXPECT_GT(link.delivered, 0u);
   EXPECT_LE(link.delivered, s.frames_sent);
-  EXPECT_EQ(s.frames_sent + s.dropped, s.ticks) << "every tick's frame went out or was dropped";
+  // A frame delayed or held for reordering when the box stopped was neither sent nor dropped.
+  EXPECT_EQ(s.frames_sent + s.dropped + s.send_failures + s.queued, s.ticks)
+      << "every tick's frame went out, was dropped, failed or is still queued";
+  EXPECT_LE(s.queued, 1u) << "no delay: at most the one frame held for reordering";
   EXPECT_EQ(s.commands, link.commands_sent) << "every command reached the box, the last vent included";
   EXPECT_LE(link.lost, s.dropped) << "the client cannot see more losses than the box made";
   EXPECT_LE(link.reordered, s.reordered);

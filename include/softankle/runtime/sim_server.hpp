@@ -67,6 +67,7 @@ struct SimServerStats {
   std::uint64_t holding_ticks = 0;    ///< ticks that held an earlier command
   std::uint64_t vented_ticks = 0;     ///< ticks that vented (no command yet, none for hold_ticks, or a vent command)
   std::uint64_t last_command_seq = 0; ///< sequence number of the command applied last
+  std::uint64_t queued = 0;           ///< frames made but not yet sent (delayed or held for reordering) when read
 };
 
 class SimServer {
@@ -122,7 +123,7 @@ class SimServer {
   struct Counters {
     std::atomic<std::uint64_t> ticks{0}, plant_steps{0}, late_ticks{0}, frames_sent{0}, dropped{0}, delayed{0},
         reordered{0}, send_failures{0}, hellos{0}, commands{0}, stale_commands{0}, rejected{0}, holding_ticks{0},
-        vented_ticks{0}, last_command_seq{0};
+        vented_ticks{0}, last_command_seq{0}, queued{0};
   };
 
   void receive() noexcept;
