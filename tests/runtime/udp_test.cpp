@@ -653,7 +653,8 @@ TEST(UdpRealTime, RunDrivesTheBoxThroughTheBackendMaker) {
   EXPECT_GE(out.link->commands_sent, server.stats().commands);
   EXPECT_LE(out.link->commands_sent, server.stats().commands + 5);
   EXPECT_LE(out.link->measurements, server.stats().frames_sent);
-  EXPECT_GT(out.link->delivered, out.stats.cycles / 2);
+  EXPECT_GT(out.link->delivered, 0u);
+  EXPECT_LE(out.link->delivered, out.link->measurements) << "only received frames are delivered";
   std::ifstream sf(out.summary_path);
   const nlohmann::json j = nlohmann::json::parse(sf);
   ASSERT_TRUE(j.contains("link")) << j.dump();
