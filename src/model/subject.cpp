@@ -131,7 +131,7 @@ Vec2 profile_torque(const TorqueProfile& profile, double t) noexcept {
     case TorqueProfileKind::kSpasm:
       return profile.amplitude_nm;
     case TorqueProfileKind::kTremor:
-      return profile.amplitude_nm * std::sin(2.0 * kPi * profile.frequency_hz * (t - profile.start_s));
+      return profile.amplitude_nm * sin_inline(2.0 * kPi * profile.frequency_hz * (t - profile.start_s));
     case TorqueProfileKind::kNone:
       break;
   }

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <limits>
 
+#include "softankle/core/fastmath.hpp"
+
 namespace softankle::model {
 namespace {
 
@@ -48,20 +50,6 @@ void DelayLine::push(double value) noexcept {
   buf_[head_] = value;
 }
 
-double DelayLine::delayed(double delay_samples) const noexcept {
-  constexpr double kMax = static_cast<double>(kCapacity - 1);
-  double d = delay_samples;
-  if (!(d > 0.0)) d = 0.0;  // negative or NaN: the newest sample
-  if (d >= kMax) return buf_[(head_ + 1) % kCapacity];  // the oldest
-  const double whole = std::floor(d);
-  const double frac = d - whole;
-  const auto i = static_cast<std::size_t>(whole);
-  const std::size_t newer = (head_ + kCapacity - i) % kCapacity;
-  const std::size_t older = (head_ + kCapacity - i - 1) % kCapacity;
-  if (frac == 0.0) return buf_[newer];
-  return (1.0 - frac) * buf_[newer] + frac * buf_[older];
-}
-
 double valve_full_scale(const ValveParams& v) noexcept { return v.pressure_at_max_pa; }
 
 double valve_accuracy_error(const ValveParams& v, double commanded_pa, double repeat_offset_fs,
@@ -70,7 +58,7 @@ double valve_accuracy_error(const ValveParams& v, double commanded_pa, double re
   const double fs = valve_full_scale(v);
   if (!(fs > 0.0)) return commanded_pa;
   const double pc = std::clamp(commanded_pa, 0.0, fs);
-  const double lin = v.linearity_fs * fs * std::sin(kPi * pc / fs);
+  const double lin = v.linearity_fs * fs * sin_inline(kPi * pc / fs);
   const double rmax = std::abs(v.repeatability_fs);
   const double r = std::isnan(repeat_offset_fs) ? 0.0 : std::clamp(repeat_offset_fs, -rmax, rmax);
   const double dir = direction > 0 ? 1.0 : (direction < 0 ? -1.0 : 0.0);

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "softankle/core/fastmath.hpp"
 #include "softankle/model/dynamics.hpp"
 #include "softankle/model/friction.hpp"
 #include "softankle/model/kinematics.hpp"
@@ -15,12 +16,15 @@ namespace softankle::sim {
 namespace {
 using X = StateVec<10>;
 
-X pack(const PlantContinuous& c) {
+[[gnu::always_inline]] inline X pack(const PlantContinuous& c) {
   X x;
-  x << c.q, c.qd, c.pressure_pa, c.hysteresis_z;
+  x.segment<2>(0) = c.q;
+  x.segment<2>(2) = c.qd;
+  x.segment<3>(4) = c.pressure_pa;
+  x.segment<3>(7) = c.hysteresis_z;
   return x;
 }
-PlantContinuous unpack(const X& x) {
+[[gnu::always_inline]] inline PlantContinuous unpack(const X& x) {
   PlantContinuous c;
   c.q = x.segment<2>(0);
   c.qd = x.segment<2>(2);
@@ -65,8 +69,10 @@ struct Plant::PoseTerms {
   double ct, st, cp, sp;
   PoseTerms(double c_theta, double s_theta, double c_phi, double s_phi)
       : ct(c_theta), st(s_theta), cp(c_phi), sp(s_phi) {}
-  explicit PoseTerms(const Vec2& q)
-      : ct(std::cos(q[0])), st(std::sin(q[0])), cp(std::cos(q[1])), sp(std::sin(q[1])) {}
+  explicit PoseTerms(const Vec2& q) {
+    sincos_inline(q[0], &st, &ct);
+    sincos_inline(q[1], &sp, &cp);
+  }
   PoseTerms(const Vec2& q, const PlantInputs& in) {
     near_sincos(q[0], in.pose_ref_q[0], in.pose_ref_cos[0], in.pose_ref_sin[0], &ct, &st);
     near_sincos(q[1], in.pose_ref_q[1], in.pose_ref_cos[1], in.pose_ref_sin[1], &cp, &sp);
@@ -77,8 +83,7 @@ struct Plant::PoseTerms {
   static void near_sincos(double q, double q0, double c0, double s0, double* c, double* s) noexcept {
     const double d = q - q0;
     if (!(std::abs(d) <= 0.05)) {
-      *c = std::cos(q);
-      *s = std::sin(q);
+      sincos_inline(q, s, c);
       return;
     }
     const double d2 = d * d, d4 = d2 * d2;
@@ -325,8 +330,7 @@ void Plant::step(const ValveCommand& cmd) noexcept {
     // sub-step, from the previous sub-step's by the angle-addition series on the others (one sub-step apart).
     for (int j = 0; j < 2; ++j) {
       if (k == 0) {
-        in.pose_ref_cos[j] = std::cos(x[j]);
-        in.pose_ref_sin[j] = std::sin(x[j]);
+        sincos_inline(x[j], &in.pose_ref_sin[j], &in.pose_ref_cos[j]);
       } else {
         PoseTerms::near_sincos(x[j], in.pose_ref_q[j], in.pose_ref_cos[j], in.pose_ref_sin[j], &in.pose_ref_cos[j],
                                &in.pose_ref_sin[j]);

@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "../config/yaml_reader.hpp"
+#include "softankle/core/fastmath.hpp"
 
 namespace softankle::sim {
 
@@ -28,7 +29,7 @@ double Profile::at(double t) const noexcept {
       if (t >= end_s) return to;
       return from + (to - from) * (t - start_s) / (end_s - start_s);
     }
-    case Kind::kSine: return offset + amplitude * std::sin(2.0 * kPi * frequency_hz * t + phase_rad);
+    case Kind::kSine: return offset + amplitude * sin_inline(2.0 * kPi * frequency_hz * t + phase_rad);
     case Kind::kSamples: {
       if (times_s.empty()) return 0.0;
       if (t <= times_s.front()) return values.front();

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -28,7 +29,7 @@ TEST(FastMath, ExpAgreesWithTheLibraryOverItsRange) {
     const double x = rng.uniform(-2.0, 2.0);
     worst = std::max(worst, ulps(exp_inline(x), std::exp(x)));
   }
-  EXPECT_LE(worst, 4.0);
+  EXPECT_LE(worst, 2.0);
   EXPECT_EQ(exp_inline(0.0), 1.0);
   EXPECT_EQ(exp_inline(1.0), std::exp(1.0));
 }
@@ -75,4 +76,80 @@ TEST(FastMath, TanhIsMonotonicAcrossItsBranchPoints) {
       prev = t;
     }
   }
+}
+
+// The table of 2^(j/64) that exp_inline scales by, computed at compile time.
+TEST(FastMath, ExpTableHoldsThePowersOfTwo) {
+  for (int j = 0; j < 64; ++j) {
+    EXPECT_LE(ulps(detail::kExp2Table.v[j], std::exp2(j / 64.0)), 1.0) << j;
+  }
+  EXPECT_EQ(detail::kExp2Table.v[0], 1.0);
+}
+
+// Where the reduced argument changes table entry or power of two: k ln2/64 for whole k, and its neighbours.
+TEST(FastMath, ExpIsAccurateAtItsReductionPoints) {
+  double worst = 0.0;
+  for (int k = -64 * 20; k <= 64 * 20; ++k) {
+    const double x0 = k * (0.6931471805599453 / 64);
+    for (double x : {std::nextafter(x0, -1e9), x0, std::nextafter(x0, 1e9), x0 + 0.5 * (0.6931471805599453 / 64)}) {
+      worst = std::max(worst, ulps(exp_inline(x), std::exp(x)));
+    }
+  }
+  EXPECT_LE(worst, 2.0);
+}
+
+TEST(FastMath, SinCosAgreeWithTheLibrary) {
+  Rng rng(7);
+  double worst = 0.0;
+  auto check = [&](double x) {
+    double s = 0.0, c = 0.0;
+    sincos_inline(x, &s, &c);
+    worst = std::max({worst, ulps(s, std::sin(x)), ulps(c, std::cos(x))});
+    EXPECT_EQ(sin_inline(x), s);
+    EXPECT_EQ(cos_inline(x), c);
+  };
+  for (int i = 0; i < 200000; ++i) check(rng.uniform(-4.0, 4.0));   // the poses and valve arguments
+  for (int i = 0; i < 200000; ++i) check(rng.uniform(-1e3, 1e3));   // profile phases over long runs
+  for (int i = 0; i < 50000; ++i) check(rng.uniform(-1e5, 1e5));
+  EXPECT_LE(worst, 2.0);
+}
+
+// Close to a multiple of pi/2 one of the two is small, and the reduction must keep its relative accuracy.
+TEST(FastMath, SinCosKeepTheirAccuracyNearMultiplesOfHalfPi) {
+  double worst = 0.0;
+  for (int k = -60000; k <= 60000; k += 7) {
+    double x = k * 1.5707963267948966;
+    for (int step = 0; step < 3; ++step) {
+      for (double y : {x, -x}) {
+        double s = 0.0, c = 0.0;
+        sincos_inline(y, &s, &c);
+        worst = std::max({worst, ulps(s, std::sin(y)), ulps(c, std::cos(y))});
+      }
+      x = std::nextafter(x, 1e9);
+    }
+  }
+  EXPECT_LE(worst, 2.0);
+}
+
+TEST(FastMath, SinCosEdgesBehaveAsTheLibrary) {
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  double s = 0.0, c = 0.0;
+  sincos_inline(0.0, &s, &c);
+  EXPECT_EQ(s, 0.0);
+  EXPECT_FALSE(std::signbit(s));
+  EXPECT_EQ(c, 1.0);
+  sincos_inline(-0.0, &s, &c);
+  EXPECT_TRUE(std::signbit(s));
+  EXPECT_EQ(c, 1.0);
+  for (double x : {std::numeric_limits<double>::quiet_NaN(), kInf, -kInf}) {
+    sincos_inline(x, &s, &c);
+    EXPECT_TRUE(std::isnan(s)) << x;
+    EXPECT_TRUE(std::isnan(c)) << x;
+  }
+  for (double x : {2e5, -3.7e9, 1e300}) {  // beyond the reduction's range: the library's own values
+    EXPECT_EQ(sin_inline(x), std::sin(x)) << x;
+    EXPECT_EQ(cos_inline(x), std::cos(x)) << x;
+  }
+  EXPECT_EQ(sin_inline(1.5707963267948966), 1.0);
+  EXPECT_LE(ulps(cos_inline(3.141592653589793), -1.0), 0.0);
 }

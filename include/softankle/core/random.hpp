@@ -30,20 +30,13 @@ class Rng {
   /// Uniform in [0, 1).
   double uniform() { return static_cast<double>(next_u64() >> 11) * 0x1.0p-53; }
   double uniform(double lo, double hi) { return lo + (hi - lo) * uniform(); }
-  /// Standard normal.
+  /// Standard normal. The layer's core (98.8 % of draws) is inline; the wedges and the tail are not.
   double normal() {
-    const Ziggurat& z = ziggurat();
-    for (;;) {
-      const std::uint64_t bits = next_u64();
-      const auto i = static_cast<std::size_t>(bits & 127u);                     // layer: the low 7 bits
-      const double u = 2.0 * (static_cast<double>(bits >> 11) * 0x1.0p-53) - 1.0;  // (-1, 1): the top 53 bits
-      if (std::abs(u) < z.ratio[i]) return u * z.x[i];                          // inside the layer's core
-      if (i == 0) return tail(u < 0.0);
-      const double x = u * z.x[i];
-      const double f0 = std::exp(-0.5 * (z.x[i] * z.x[i] - x * x));
-      const double f1 = std::exp(-0.5 * (z.x[i + 1] * z.x[i + 1] - x * x));
-      if (f1 + uniform() * (f0 - f1) < 1.0) return x;
-    }
+    const std::uint64_t bits = next_u64();
+    const auto i = static_cast<std::size_t>(bits & 127u);                     // layer: the low 7 bits
+    const double u = 2.0 * (static_cast<double>(bits >> 11) * 0x1.0p-53) - 1.0;  // (-1, 1): the top 53 bits
+    if (std::abs(u) < kZiggurat.ratio[i]) return u * kZiggurat.x[i];          // inside the layer's core
+    return normal_outside_core(i, u);
   }
   double normal(double sigma) { return sigma * normal(); }
 
@@ -78,9 +71,23 @@ class Rng {
       for (std::size_t i = 0; i < 128; ++i) ratio[i] = x[i + 1] / x[i];
     }
   };
-  static const Ziggurat& ziggurat() {
-    static const Ziggurat z;
-    return z;
+  // Built once at static initialisation (no guard on the hot path). No static initialiser draws normals.
+  static inline const Ziggurat kZiggurat{};
+  // A draw that fell outside its layer's core: the wedge test, or the tail for the base layer; a rejected wedge
+  // point starts the draw again.
+  [[gnu::noinline]] double normal_outside_core(std::size_t i, double u) {
+    for (;;) {
+      if (i == 0) return tail(u < 0.0);
+      const Ziggurat& z = kZiggurat;
+      const double x = u * z.x[i];
+      const double f0 = std::exp(-0.5 * (z.x[i] * z.x[i] - x * x));
+      const double f1 = std::exp(-0.5 * (z.x[i + 1] * z.x[i + 1] - x * x));
+      if (f1 + uniform() * (f0 - f1) < 1.0) return x;
+      const std::uint64_t bits = next_u64();
+      i = static_cast<std::size_t>(bits & 127u);
+      u = 2.0 * (static_cast<double>(bits >> 11) * 0x1.0p-53) - 1.0;
+      if (std::abs(u) < z.ratio[i]) return u * z.x[i];
+    }
   }
   // Beyond R (Marsaglia 1964).
   double tail(bool negative) {

@@ -67,7 +67,19 @@ class DelayLine {
   void push(double value) noexcept;
   /// The value `delay_samples` samples ago (fractional, linear interpolation; clamped to the history:
   /// delays below 0 or NaN give the newest sample, delays beyond kCapacity - 1 the oldest).
-  double delayed(double delay_samples) const noexcept;
+  /// (Inline: the plant reads each valve's line at every sub-step.)
+  double delayed(double delay_samples) const noexcept {
+    constexpr double kMax = static_cast<double>(kCapacity - 1);
+    double d = delay_samples;
+    if (!(d > 0.0)) d = 0.0;  // negative or NaN: the newest sample
+    if (d >= kMax) return buf_[(head_ + 1) % kCapacity];  // the oldest
+    const auto i = static_cast<std::size_t>(d);  // d in [0, kMax): truncation is floor
+    const double frac = d - static_cast<double>(i);
+    const std::size_t newer = (head_ + kCapacity - i) % kCapacity;
+    const std::size_t older = (head_ + kCapacity - i - 1) % kCapacity;
+    if (frac == 0.0) return buf_[newer];
+    return (1.0 - frac) * buf_[newer] + frac * buf_[older];
+  }
  private:
   std::array<double, kCapacity> buf_{};
   std::size_t head_ = 0;  ///< index of the newest sample
