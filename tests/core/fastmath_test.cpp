@@ -52,9 +52,9 @@ TEST(FastMath, TanhAgreesWithTheLibraryOnBothSidesOfItsBranches) {
     const double y = (rng.uniform() < 0.5 ? -1.0 : 1.0) * std::pow(10.0, rng.uniform(-12.0, 1.5));
     worst = std::max(worst, ulps(tanh_inline(y), std::tanh(y)));
   }
-  EXPECT_LE(worst, 8.0);
+  EXPECT_LE(worst, 5.0);
   for (double y : {0.25, std::nextafter(0.25, 0.0), 19.0, std::nextafter(19.0, 0.0)}) {
-    EXPECT_LE(ulps(tanh_inline(y), std::tanh(y)), 8.0) << y;
+    EXPECT_LE(ulps(tanh_inline(y), std::tanh(y)), 5.0) << y;
     EXPECT_EQ(tanh_inline(-y), -tanh_inline(y)) << y;
   }
   EXPECT_EQ(tanh_inline(0.0), 0.0);
