@@ -16,20 +16,30 @@ using config::YamlReader;
 
 const std::vector<std::string> kKinds = {"bs-smc", "abs-smc", "pid", "actuator-pid"};
 constexpr const char* kOracleSuffix = "-oracle";
-// Named variants: a kind with its own shipped file (config/controllers/<name>.yaml).
+// Named variants: a kind with its own shipped file (config/controllers/<name>.yaml) and the adaptive law that makes
+// it the variant (its default configuration has it, and a configuration without it is refused for it).
 struct Variant {
   const char* name;
   const char* kind;
+  AdaptiveLaw law;
 };
-constexpr Variant kVariants[] = {{"abs-smc-bounded", "abs-smc"}};
+constexpr Variant kVariants[] = {{"abs-smc-bounded", "abs-smc", AdaptiveLaw::kBounded}};
+
+/// The variant of a (suffix-free) name, or nullptr for a kind's own name.
+const Variant* find_variant(const std::string& base) {
+  for (const Variant& v : kVariants) {
+    if (base == v.name) return &v;
+  }
+  return nullptr;
+}
 
 /// The kind of a (suffix-free) name: itself, or the variant's kind.
 std::string kind_of(const std::string& base) {
-  for (const Variant& v : kVariants) {
-    if (base == v.name) return v.kind;
-  }
-  return base;
+  const Variant* v = find_variant(base);
+  return v != nullptr ? v->kind : base;
 }
+
+bool has_oracle(const std::string& kind) { return kind == "bs-smc" || kind == "abs-smc"; }
 
 
 /// Strips "-oracle"; *oracle says whether it was there.
@@ -165,20 +175,31 @@ void report_conditions(YamlReader& r, const ControllerConfig& c) {
 }  // namespace
 
 std::vector<std::string> controller_names() {
-  return {"bs-smc",        "abs-smc",        "abs-smc-bounded",        "pid", "actuator-pid",
-          "bs-smc-oracle", "abs-smc-oracle", "abs-smc-bounded-oracle"};
+  // Each kind followed by its variants, then the oracle forms of those that have one.
+  std::vector<std::string> names;
+  for (const std::string& kind : kKinds) {
+    names.push_back(kind);
+    for (const Variant& v : kVariants) {
+      if (kind == v.kind) names.emplace_back(v.name);
+    }
+  }
+  const std::size_t plain = names.size();
+  for (std::size_t i = 0; i < plain; ++i) {
+    if (has_oracle(kind_of(names[i]))) names.push_back(names[i] + kOracleSuffix);
+  }
+  return names;
 }
 
 ControllerConfig default_controller_config(const std::string& name) {
   bool oracle = false;
   const std::string base = base_name(name, &oracle);
   const std::string kind = kind_of(base);
-  if (!known_kind(kind) || (oracle && kind != "bs-smc" && kind != "abs-smc"))
+  if (!known_kind(kind) || (oracle && !has_oracle(kind)))
     throw std::invalid_argument("unknown controller \"" + name + "\"; known: " + joined_names());
   ControllerConfig c;
   c.kind = kind;
   c.oracle = oracle;
-  if (base == "abs-smc-bounded") c.smc.adaptive.law = AdaptiveLaw::kBounded;
+  if (const Variant* v = find_variant(base)) c.smc.adaptive.law = v->law;
   return c;
 }
 
@@ -200,8 +221,10 @@ ControllerConfig load_named_controller_config(const std::string& name) {
   if (c.kind != kind_of(base)) {
     throw config::ConfigError({{file, "controller", c.kind, "\"" + kind_of(base) + "\" (the file of " + base + ")"}});
   }
-  if (base == "abs-smc-bounded" && c.smc.adaptive.law != AdaptiveLaw::kBounded) {
-    throw config::ConfigError({{file, "adaptive.law", to_string(c.smc.adaptive.law), "bounded (abs-smc-bounded)"}});
+  const Variant* v = find_variant(base);
+  if (v != nullptr && c.smc.adaptive.law != v->law) {
+    throw config::ConfigError({{file, "adaptive.law", to_string(c.smc.adaptive.law),
+                                std::string(to_string(v->law)) + " (" + base + ")"}});
   }
   c.oracle = c.oracle || oracle;
   return c;
@@ -232,9 +255,10 @@ std::unique_ptr<Controller> make_controller(const std::string& name, const Contr
     throw std::invalid_argument("controller \"" + name + "\" given a configuration for \"" + cfg.kind + "\"");
   const bool oracle = oracle_name || cfg.oracle;
   bool ignored = false;
-  if (base_name(name, &ignored) == "abs-smc-bounded" && cfg.smc.adaptive.law != AdaptiveLaw::kBounded)
+  const Variant* v = find_variant(base_name(name, &ignored));
+  if (v != nullptr && cfg.smc.adaptive.law != v->law)
     throw std::invalid_argument("controller \"" + name + "\" given a configuration whose adaptive law is " +
-                                to_string(cfg.smc.adaptive.law) + ", not bounded");
+                                to_string(cfg.smc.adaptive.law) + ", not " + to_string(v->law));
   if (kind == "bs-smc") return std::make_unique<SmcController>(SmcVariant::kBsSmc, cfg.smc, model, oracle);
   if (kind == "abs-smc") return std::make_unique<SmcController>(SmcVariant::kAbsSmc, cfg.smc, model, oracle);
   if (oracle) throw std::invalid_argument("an oracle is defined for bs-smc and abs-smc only, not " + kind);

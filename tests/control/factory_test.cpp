@@ -200,7 +200,13 @@ TEST(Factory, GainsCheckListsEveryConditionWithoutThrowingOnViolations) {
 }
 
 TEST(Factory, NamesOraclesAndMismatches) {
-  EXPECT_EQ(controller_names().size(), 8u);
+  const std::vector<std::string> expected = {"bs-smc",        "abs-smc",        "abs-smc-bounded",
+                                             "pid",           "actuator-pid",   "bs-smc-oracle",
+                                             "abs-smc-oracle", "abs-smc-bounded-oracle"};
+  EXPECT_EQ(controller_names(), expected);
+  EXPECT_EQ(default_controller_config("abs-smc-bounded-oracle").smc.adaptive.law, AdaptiveLaw::kBounded);
+  EXPECT_EQ(default_controller_config("abs-smc").smc.adaptive.law, AdaptiveLaw::kPaper);
+  EXPECT_THROW(default_controller_config("pid-oracle"), std::invalid_argument);
   for (const auto& name : controller_names()) {
     const ControllerConfig c = default_controller_config(name);
     const auto ctl = make_controller(name, c, kRobot);
