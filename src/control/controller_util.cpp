@@ -85,20 +85,7 @@ void pose_model(const model::RobotParams& m, const Vec2& q, const Vec2& qd, Pose
   out->M = E.transpose() * I * E;
   const Mat2 A = dE.transpose() * I * E;
   const Mat2 D = A + A.transpose();
-  // Christoffel symbols with M depending on theta only (as model::coriolis_matrix).
-  Mat2 C;
-  for (int i = 0; i < 2; ++i) {
-    for (int j = 0; j < 2; ++j) {
-      double c = 0.0;
-      for (int k = 0; k < 2; ++k) {
-        const double dMij_k = (k == 0) ? D(i, j) : 0.0;
-        const double dMik_j = (j == 0) ? D(i, k) : 0.0;
-        const double dMjk_i = (i == 0) ? D(j, k) : 0.0;
-        c += 0.5 * (dMij_k + dMik_j - dMjk_i) * qd[k];
-      }
-      C(i, j) = c;
-    }
-  }
+  const Mat2 C = model::coriolis_from_mass_derivative(D, qd);  // M depends on theta only
   // G = dV/dq, V = -m g^T R r'_c with g = [0, 0, -9.81]: G_j = m 9.81 (dR/dq_j r'_c)_z.
   const double mg = m.body.mass_kg * kGravity;
   const Vec3& c_m = m.body.com;

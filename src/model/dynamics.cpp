@@ -30,10 +30,8 @@ Mat2 mass_matrix_derivative(const RigidBody& b, const Vec2& q) {
   return A + A.transpose();
 }
 
-Mat2 coriolis_matrix(const RigidBody& b, const Vec2& q, const Vec2& qd) {
-  // Christoffel symbols of the first kind: C_ij = sum_k 0.5 (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i) qd_k.
-  // M depends on theta (q_0) only: dM/dq_0 = D, dM/dq_1 = 0.
-  const Mat2 D = mass_matrix_derivative(b, q);
+Mat2 coriolis_from_mass_derivative(const Mat2& D, const Vec2& qd) noexcept {
+  // dM/dq_0 = D, dM/dq_1 = 0.
   Mat2 C = Mat2::Zero();
   for (int i = 0; i < 2; ++i) {
     for (int j = 0; j < 2; ++j) {
@@ -48,6 +46,11 @@ Mat2 coriolis_matrix(const RigidBody& b, const Vec2& q, const Vec2& qd) {
     }
   }
   return C;
+}
+
+Mat2 coriolis_matrix(const RigidBody& b, const Vec2& q, const Vec2& qd) {
+  // Christoffel symbols of the first kind; M depends on theta (q_0) only.
+  return coriolis_from_mass_derivative(mass_matrix_derivative(b, q), qd);
 }
 
 double potential_energy(const RigidBody& b, const Vec2& q) {

@@ -10,23 +10,16 @@
 #include <cmath>
 #include <cstring>
 
+#include "clock.hpp"
 #include "softankle/model/kinematics.hpp"
 
 namespace softankle::runtime {
 
 namespace {
-constexpr std::int64_t kNsPerS = 1'000'000'000;
-
-std::int64_t now_ns() noexcept {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * kNsPerS + ts.tv_nsec;
-}
+std::int64_t now_ns() noexcept { return detail::monotonic_ns(); }
 
 void sleep_until_ns(std::int64_t deadline) noexcept {
-  timespec ts{};
-  ts.tv_sec = static_cast<time_t>(deadline / kNsPerS);
-  ts.tv_nsec = static_cast<long>(deadline % kNsPerS);
+  const timespec ts = detail::to_timespec(deadline);
   while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
   }
 }

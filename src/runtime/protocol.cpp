@@ -1,10 +1,10 @@
 #include "softankle/runtime/protocol.hpp"
 
-#include <time.h>
-
 #include <bit>
 #include <cmath>
 #include <cstring>
+
+#include "clock.hpp"
 
 namespace softankle::runtime {
 
@@ -248,11 +248,7 @@ FrameStatus decode_frame(std::span<const std::uint8_t> data, Frame* out) noexcep
   return FrameStatus::kOk;
 }
 
-std::uint64_t protocol_clock_ns() noexcept {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::uint64_t>(ts.tv_sec) * 1'000'000'000ull + static_cast<std::uint64_t>(ts.tv_nsec);
-}
+std::uint64_t protocol_clock_ns() noexcept { return static_cast<std::uint64_t>(detail::monotonic_ns()); }
 
 // ---- sequence accounting ----------------------------------------------------------------------------------------
 

@@ -13,21 +13,17 @@
 #include <cstring>
 #include <stdexcept>
 
+#include "clock.hpp"
+
 namespace softankle::runtime {
 
 namespace {
 
-std::int64_t now_ns() noexcept { return static_cast<std::int64_t>(protocol_clock_ns()); }
+using detail::to_timespec;
+std::int64_t now_ns() noexcept { return detail::monotonic_ns(); }
 
-timespec to_timespec(std::int64_t ns) noexcept {
-  timespec ts{};
-  ts.tv_sec = static_cast<time_t>(ns / 1'000'000'000);
-  ts.tv_nsec = static_cast<long>(ns % 1'000'000'000);
-  return ts;
-}
-
-constexpr int kMaxDrain = 256;
-constexpr std::size_t kRxBuffer = 512;
+constexpr int kMaxDrain = detail::kUdpMaxDrain;
+constexpr std::size_t kRxBuffer = detail::kUdpRxBuffer;
 constexpr int kMaxDelayTicks = 1000;
 
 bool is_loopback(const sockaddr_in& a) noexcept { return (ntohl(a.sin_addr.s_addr) >> 24) == 127u; }

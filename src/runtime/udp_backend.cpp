@@ -13,23 +13,17 @@
 #include <cstring>
 #include <stdexcept>
 
+#include "clock.hpp"
+
 namespace softankle::runtime {
 
 namespace {
 
-std::int64_t now_ns() noexcept { return static_cast<std::int64_t>(protocol_clock_ns()); }
+using detail::to_timespec;
+std::int64_t now_ns() noexcept { return detail::monotonic_ns(); }
 
-timespec to_timespec(std::int64_t ns) noexcept {
-  timespec ts{};
-  ts.tv_sec = static_cast<time_t>(ns / 1'000'000'000);
-  ts.tv_nsec = static_cast<long>(ns % 1'000'000'000);
-  return ts;
-}
-
-// Most datagrams one drain() takes: a read stays bounded in time even when the box floods the socket.
-constexpr int kMaxDrain = 256;
-// Receive buffer: larger than any frame, so that a longer datagram is seen as too long (MSG_TRUNC gives its size).
-constexpr std::size_t kRxBuffer = 512;
+constexpr int kMaxDrain = detail::kUdpMaxDrain;
+constexpr std::size_t kRxBuffer = detail::kUdpRxBuffer;
 
 sockaddr_in loopback_address(const std::string& host, std::uint16_t port) {
   sockaddr_in a{};

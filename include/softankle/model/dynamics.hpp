@@ -12,6 +12,9 @@ Mat2 mass_matrix(const RigidBody& b, const Vec2& q);
 /// dM/dtheta (M depends on theta only).
 Mat2 mass_matrix_derivative(const RigidBody& b, const Vec2& q);
 Mat2 coriolis_matrix(const RigidBody& b, const Vec2& q, const Vec2& qd);
+/// C from the Christoffel symbols of the first kind, C_ij = sum_k (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i) qd_k / 2,
+/// for an M that depends on theta only, given D = dM/dtheta (coriolis_matrix is this with D of the body).
+Mat2 coriolis_from_mass_derivative(const Mat2& D, const Vec2& qd) noexcept;
 Vec2 gravity_vector(const RigidBody& b, const Vec2& q);
 /// Kinetic + potential energy [J] (potential zero at the origin of the fixed frame's height of O').
 double kinetic_energy(const RigidBody& b, const Vec2& q, const Vec2& qd);
