@@ -60,6 +60,16 @@ bool finite_reference(const Reference& ref) noexcept {
   return ref.q.allFinite() && ref.qd.allFinite() && ref.qdd.allFinite();
 }
 
+bool hold_on_nonfinite(const Measurements& meas, const Reference& ref, double h, const ControlOutput& last,
+                       double* held_dt, double* pending_dt, ControlOutput* out) noexcept {
+  if (meas.angles_rad.allFinite() && finite_reference(ref)) return false;
+  *out = last;
+  out->flags |= kFlagNonFiniteInput;
+  *held_dt += h;
+  *pending_dt += h;
+  return true;
+}
+
 void pose_model(const model::RobotParams& m, const Vec2& q, const Vec2& qd, PoseModel* out) noexcept {
   const double ct = std::cos(q[0]), st = std::sin(q[0]);
   const double cp = std::cos(q[1]), sp = std::sin(q[1]);

@@ -31,6 +31,12 @@ ControlOutput holding_output(const model::RobotParams& m, const AllocationConfig
 /// True when every field the controllers read (angles, reference) is finite.
 bool finite_reference(const Reference& ref) noexcept;
 
+/// Every controller's first check: with a non-finite angle or reference, *out is the last output flagged
+/// kFlagNonFiniteInput, and the period h is banked in *held_dt and in the rate estimator's *pending_dt for the next
+/// good step. Returns true when the step is held so (the caller returns Status::kNonFinite).
+bool hold_on_nonfinite(const Measurements& meas, const Reference& ref, double h, const ControlOutput& last,
+                       double* held_dt, double* pending_dt, ControlOutput* out) noexcept;
+
 /// The nominal model's terms at one pose, from one sin/cos per angle (the model's functions evaluate them
 /// several times): M(q), C(q, q') q' + G(q) and the wire Jacobian J(q). Equal to model::mass_matrix,
 /// coriolis_matrix, gravity_vector and wire_jacobian (checked in the tests).

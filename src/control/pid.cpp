@@ -82,14 +82,9 @@ void PidController::reset(const Measurements& first) noexcept {
 Status PidController::step(const Measurements& meas, const Reference& ref, double dt, ControlOutput* out) noexcept {
   Status status = Status::kOk;
   const double h = detail::sanitize_dt(dt, model_.integrator.control_period_s, &status);
-  const Vec2 q = meas.angles_rad;
-  if (!q.allFinite() || !detail::finite_reference(ref)) {
-    *out = state_.last_output;
-    out->flags |= kFlagNonFiniteInput;
-    state_.held_dt += h;
-    state_.velocity.pending_dt += h;
+  if (detail::hold_on_nonfinite(meas, ref, h, state_.last_output, &state_.held_dt, &state_.velocity.pending_dt, out))
     return Status::kNonFinite;
-  }
+  const Vec2 q = meas.angles_rad;
   const double period = h + state_.held_dt;
   state_.held_dt = 0.0;
   velocity_.update(&state_.velocity, q, h);
@@ -171,14 +166,9 @@ Status ActuatorPidController::step(const Measurements& meas, const Reference& re
                                    ControlOutput* out) noexcept {
   Status status = Status::kOk;
   const double h = detail::sanitize_dt(dt, model_.integrator.control_period_s, &status);
-  const Vec2 q = meas.angles_rad;
-  if (!q.allFinite() || !detail::finite_reference(ref)) {
-    *out = state_.last_output;
-    out->flags |= kFlagNonFiniteInput;
-    state_.held_dt += h;
-    state_.rate.pending_dt += h;
+  if (detail::hold_on_nonfinite(meas, ref, h, state_.last_output, &state_.held_dt, &state_.rate.pending_dt, out))
     return Status::kNonFinite;
-  }
+  const Vec2 q = meas.angles_rad;
   const double period = h + state_.held_dt;
   state_.held_dt = 0.0;
   std::uint32_t flags = kFlagNone;

@@ -210,14 +210,10 @@ void SmcController::reset(const Measurements& first) noexcept {
 Status SmcController::step(const Measurements& meas, const Reference& ref, double dt, ControlOutput* out) noexcept {
   Status status = Status::kOk;
   const double h_dt = detail::sanitize_dt(dt, model_.integrator.control_period_s, &status);
-  const Vec2 q = meas.angles_rad;
-  if (!q.allFinite() || !detail::finite_reference(ref)) {
-    *out = state_.last_output;
-    out->flags |= kFlagNonFiniteInput;
-    state_.held_dt += h_dt;
-    state_.velocity.pending_dt += h_dt;
+  if (detail::hold_on_nonfinite(meas, ref, h_dt, state_.last_output, &state_.held_dt, &state_.velocity.pending_dt,
+                                out))
     return Status::kNonFinite;
-  }
+  const Vec2 q = meas.angles_rad;
   const bool abs = variant_ == SmcVariant::kAbsSmc;
   const double period = h_dt + state_.held_dt;
   state_.held_dt = 0.0;

@@ -1,8 +1,8 @@
 #pragma once
 // Inline exponential, hyperbolic tangent, sine and cosine for the plant's hot path (docs/performance.md). They are
-// accurate to a few units in the last place (tests/core/fastmath_test.cpp checks them against the C library over their whole
-// range), and being inline and branch-light they let the compiler overlap the three muscles' evaluations, which
-// library calls do not. NaN propagates; overflow gives +inf and underflow 0, as std::exp does.
+// accurate to a few units in the last place (tests/core/fastmath_test.cpp checks them against the C library over
+// their whole range), and being inline and branch-light they let the compiler overlap the three muscles'
+// evaluations, which library calls do not. NaN propagates; overflow gives +inf and underflow 0, as std::exp does.
 #include <bit>
 #include <cmath>
 #include <cstdint>
