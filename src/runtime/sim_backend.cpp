@@ -1,44 +1,11 @@
 #include "softankle/runtime/sim_backend.hpp"
 
-#include <time.h>
-
 #include <algorithm>
 #include <cmath>
 
+#include "clock.hpp"
 
 namespace softankle::runtime {
-
-namespace {
-std::int64_t monotonic_ns() noexcept {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-}
-
-// The scenario's timed plant events, as sim::run applies them (switched on in the period that contains start_s).
-void apply_actuator_faults(const sim::Scenario& sc, double t, double period, sim::ActuatorFaults* f) noexcept {
-  for (const auto& e : sc.actuator_faults) {
-    if (!(t >= e.start_s && t < e.start_s + period)) continue;
-    const auto m = static_cast<std::size_t>(std::clamp(e.muscle, 0, 2));
-    switch (e.kind) {
-      case sim::ActuatorFaultEvent::Kind::kSupplyLoss: f->supply_scale = e.value; break;
-      case sim::ActuatorFaultEvent::Kind::kLeak: f->leak_per_s[m] = e.value; break;
-      case sim::ActuatorFaultEvent::Kind::kBurst: f->burst[m] = true; break;
-      case sim::ActuatorFaultEvent::Kind::kValveStuck: f->valve_stuck[m] = true; break;
-    }
-  }
-}
-
-void apply_resistance(const sim::Scenario& sc, double t, sim::ExternalForce* ext) noexcept {
-  ext->force_fixed.setZero();
-  for (const auto& w : sc.resistance) {
-    if (t >= w.start_s && t < w.start_s + w.duration_s) {
-      ext->point_moving = w.point_m;
-      ext->force_fixed += w.force_n;
-    }
-  }
-}
-}  // namespace
 
 SimBackend::SimBackend(const sim::RunSetup& setup, const SimBackendOptions& options)
     : scenario_(setup.scenario), options_(options) {
@@ -77,8 +44,7 @@ bool SimBackend::on_acknowledge(std::string* error) {
 
 void SimBackend::step_plant() noexcept {
   sim::PlantState& ps = plant_->mutable_state();
-  apply_actuator_faults(scenario_, ps.t_s, period_s_, &ps.faults);
-  apply_resistance(scenario_, ps.t_s, &ps.external);
+  sim::apply_scenario_events(scenario_, ps.t_s, period_s_, &ps);
   plant_->step(held_);
   ++steps_;
 }
@@ -86,7 +52,8 @@ void SimBackend::step_plant() noexcept {
 int SimBackend::steps_due() noexcept {
   if (!options_.follow_wall_clock) return 1;
   const auto period_ns = static_cast<std::int64_t>(std::llround(period_s_ * 1e9));
-  const auto due = static_cast<std::uint64_t>(std::max<std::int64_t>(0, (monotonic_ns() - wall_origin_ns_) / period_ns));
+  const std::int64_t elapsed_ns = detail::monotonic_ns() - wall_origin_ns_;
+  const auto due = static_cast<std::uint64_t>(std::max<std::int64_t>(0, elapsed_ns / period_ns));
   const std::uint64_t n = std::min<std::uint64_t>(due > wall_steps_ ? due - wall_steps_ : 0,
                                                   static_cast<std::uint64_t>(options_.max_catch_up_steps));
   wall_steps_ += n;  // what the cap leaves is caught up at the next reads
@@ -97,7 +64,7 @@ bool SimBackend::on_read(Measurements* out) noexcept {
   if (first_read_) {
     first_read_ = false;
     const auto period_ns = static_cast<std::int64_t>(std::llround(period_s_ * 1e9));
-    wall_origin_ns_ = monotonic_ns() - period_ns / 2;
+    wall_origin_ns_ = detail::monotonic_ns() - period_ns / 2;
     wall_steps_ = 0;
   } else {
     const int n = steps_due();

@@ -1,5 +1,6 @@
 #include "softankle/sim/runner.hpp"
 
+#include <algorithm>
 #include <array>
 #include <charconv>
 #include <cmath>
@@ -48,30 +49,27 @@ RunSetup prepare_run(const Scenario& scenario) {
   return s;
 }
 
-namespace {
-void apply_actuator_faults(const Scenario& sc, double t, double period, ActuatorFaults* f) {
+void apply_scenario_events(const Scenario& sc, double t, double period, PlantState* ps) noexcept {
+  ActuatorFaults& f = ps->faults;
   for (const auto& e : sc.actuator_faults) {
     if (!(t >= e.start_s && t < e.start_s + period)) continue;
-    const auto m = static_cast<std::size_t>(e.muscle);
+    const auto m = static_cast<std::size_t>(std::clamp(e.muscle, 0, 2));
     switch (e.kind) {
-      case ActuatorFaultEvent::Kind::kSupplyLoss: f->supply_scale = e.value; break;
-      case ActuatorFaultEvent::Kind::kLeak: f->leak_per_s[m] = e.value; break;
-      case ActuatorFaultEvent::Kind::kBurst: f->burst[m] = true; break;
-      case ActuatorFaultEvent::Kind::kValveStuck: f->valve_stuck[m] = true; break;
+      case ActuatorFaultEvent::Kind::kSupplyLoss: f.supply_scale = e.value; break;
+      case ActuatorFaultEvent::Kind::kLeak: f.leak_per_s[m] = e.value; break;
+      case ActuatorFaultEvent::Kind::kBurst: f.burst[m] = true; break;
+      case ActuatorFaultEvent::Kind::kValveStuck: f.valve_stuck[m] = true; break;
     }
   }
-}
-
-void apply_resistance(const Scenario& sc, double t, ExternalForce* ext) {
-  ext->force_fixed.setZero();
+  ExternalForce& ext = ps->external;
+  ext.force_fixed.setZero();
   for (const auto& w : sc.resistance) {
     if (t >= w.start_s && t < w.start_s + w.duration_s) {
-      ext->point_moving = w.point_m;
-      ext->force_fixed += w.force_n;
+      ext.point_moving = w.point_m;
+      ext.force_fixed += w.force_n;
     }
   }
 }
-}  // namespace
 
 RunResult run(const RunSetup& setup, control::Controller* controller, const ReferenceFn& reference,
               const std::function<void(double)>& progress) {
@@ -125,8 +123,7 @@ RunResult run(const RunSetup& setup, control::Controller* controller, const Refe
     row.human_torque = plant.state().human_torque;
 
     PlantState& ps = plant.mutable_state();
-    apply_actuator_faults(sc, t, period, &ps.faults);
-    apply_resistance(sc, t, &ps.external);
+    apply_scenario_events(sc, t, period, &ps);
     row.external_force_n = ps.external.force_fixed.norm();
     row.external_torque = ps.external.force_fixed.squaredNorm() > 0.0
                               ? model::point_force_torque(ps.x.q, ps.external.point_moving, ps.external.force_fixed)

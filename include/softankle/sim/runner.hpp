@@ -58,6 +58,11 @@ struct RunResult {
   std::string abort_reason;
 };
 
+/// The scenario's timed plant events at time t of a run with control period `period` (sim::run and the runtime's
+/// simulated backend apply them before each plant step): an actuator fault switches on in the period that contains
+/// its start (its muscle index held to 0..2); the external force is the sum of the resistance windows open at t.
+void apply_scenario_events(const Scenario& sc, double t, double period, PlantState* ps) noexcept;
+
 /// Desired trajectory sample at time t (closed loop).
 using ReferenceFn = std::function<control::Reference(double t)>;
 
