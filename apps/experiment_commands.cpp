@@ -1,6 +1,7 @@
 // experiment subcommands of the softankle command line: reproduce (the paper's experiments, report, figures,
 // summary) and sweep (the sine's frequency sweep).
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -34,12 +35,7 @@ std::vector<std::string> split(const std::string& text) {
 }
 
 std::string join(const std::vector<std::string>& parts, const char* sep) {
-  std::string s;
-  for (const auto& p : parts) {
-    if (!s.empty()) s.append(sep);
-    s.append(p);
-  }
-  return s;
+  return fmt::format("{}", fmt::join(parts, sep));
 }
 
 std::vector<std::string> parse_controllers(const std::string& text) {

@@ -1,6 +1,7 @@
 #include "softankle/experiment/report.hpp"
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include <algorithm>
 #include <cmath>
@@ -81,12 +82,7 @@ std::vector<const RunRecord*> subject_runs(const ReproduceResult& r, const std::
 }
 
 std::string join(const std::vector<std::string>& parts, const char* sep) {
-  std::string s;
-  for (const auto& p : parts) {
-    if (!s.empty()) s.append(sep);
-    s.append(p);
-  }
-  return s;
+  return fmt::format("{}", fmt::join(parts, sep));
 }
 
 std::string command_line(const ReproduceOptions& o) {
