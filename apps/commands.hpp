@@ -24,6 +24,9 @@ struct Registry {
   }
 };
 
+/// Calls `handler` on SIGINT and SIGTERM (interrupted system calls restart).
+void install_stop_signal_handler(void (*handler)(int));
+
 std::string version();
 void add_model_commands(CLI::App& app, Registry& reg);  ///< ik, fk, workspace
 void add_sim_commands(CLI::App& app, Registry& reg);    ///< simulate

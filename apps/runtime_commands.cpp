@@ -41,14 +41,7 @@ extern "C" void on_stop_signal(int sig) {
   }
 }
 
-void install_stop_handlers() {
-  struct sigaction sa {};
-  sa.sa_handler = on_stop_signal;
-  sigemptyset(&sa.sa_mask);
-  sa.sa_flags = SA_RESTART;
-  sigaction(SIGINT, &sa, nullptr);
-  sigaction(SIGTERM, &sa, nullptr);
-}
+void install_stop_handlers() { install_stop_signal_handler(on_stop_signal); }
 
 const char* signal_name(int sig) { return sig == SIGINT ? "SIGINT" : sig == SIGTERM ? "SIGTERM" : "signal"; }
 
@@ -165,6 +158,15 @@ void add_run(CLI::App& app, Registry& reg) {
 }
 
 }  // namespace
+
+void install_stop_signal_handler(void (*handler)(int)) {
+  struct sigaction sa {};
+  sa.sa_handler = handler;
+  sigemptyset(&sa.sa_mask);
+  sa.sa_flags = SA_RESTART;
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+}
 
 void add_runtime_commands(CLI::App& app, Registry& reg) {
   add_run(app, reg);

@@ -77,12 +77,7 @@ int cmd_serve_sim(const ServeRequest& req) {
   if (!server->open(&err)) throw std::runtime_error(err);
 
   g_server.store(server.get(), std::memory_order_relaxed);
-  struct sigaction sa {};
-  sa.sa_handler = on_serve_stop_signal;
-  sigemptyset(&sa.sa_mask);
-  sa.sa_flags = SA_RESTART;
-  sigaction(SIGINT, &sa, nullptr);
-  sigaction(SIGTERM, &sa, nullptr);
+  install_stop_signal_handler(on_serve_stop_signal);
 
   // The first line names the address (a script may read the port from it when --port 0 chose one).
   fmt::print("serve-sim: {} on {} at {:g} Hz; loss {:g}, delay {} ticks, reorder {:g}, hold {} ticks; waiting for a "
