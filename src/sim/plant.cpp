@@ -326,7 +326,7 @@ void Plant::step(const ValveCommand& cmd) noexcept {
       in.target_pa[i] = model::valve_target_pressure(rp.valve, state_.delay[iu].delayed(delay_samples), supply);
     }
     if (cfg_.subject) in.profile_torque = model::profile_torque(cfg_.subject->torque, t + 0.5 * h);
-    // The sub-step's start is the RK4 stages' reference pose: its cosines and sines from the library on the first
+    // The sub-step's start is the RK4 stages' reference pose: its cosines and sines from sincos_inline on the first
     // sub-step, from the previous sub-step's by the angle-addition series on the others (one sub-step apart).
     for (int j = 0; j < 2; ++j) {
       if (k == 0) {
