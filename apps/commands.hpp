@@ -2,17 +2,16 @@
 // Subcommand registration for the softankle command line. Each add_* function declares its subcommands and sets
 // what runs when one is chosen; main() runs it after parsing, so that errors map to exit codes in one place.
 #include <CLI/CLI.hpp>
+
+#include "softankle/core/error.hpp"
 #include <functional>
 #include <stdexcept>
 #include <string>
 
 namespace softankle::apps {
 
-/// A bad argument or value given on the command line (exit code 2).
-class UsageError : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
+/// A bad argument or value given on the command line is a softankle::Error (exit code 2), as is every bad input.
+using softankle::Error;
 
 /// Holds the action of the chosen subcommand.
 struct Registry {

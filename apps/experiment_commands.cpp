@@ -40,11 +40,11 @@ std::string join(const std::vector<std::string>& parts, const char* sep) {
 
 std::vector<std::string> parse_controllers(const std::string& text) {
   const std::vector<std::string> names = split(text);
-  if (names.empty()) throw UsageError("--controllers: give a comma-separated list, e.g. bs-smc,abs-smc");
+  if (names.empty()) throw Error("--controllers: give a comma-separated list, e.g. bs-smc,abs-smc");
   const std::vector<std::string> known = control::controller_names();
   for (const auto& n : names) {
     if (std::find(known.begin(), known.end(), n) == known.end()) {
-      throw UsageError("--controllers: unknown controller '" + n + "'; known: " + join(known, ", "));
+      throw Error("--controllers: unknown controller '" + n + "'; known: " + join(known, ", "));
     }
   }
   return names;
@@ -62,11 +62,11 @@ std::vector<int> parse_subjects(const std::string& text) {
       used = 0;
     }
     if (used == 0 || used != s.size() || v < 1 || v > 5) {
-      throw UsageError("--subjects: '" + s + "' is not a subject id (1..5); give e.g. 1,2,3,4,5 or none");
+      throw Error("--subjects: '" + s + "' is not a subject id (1..5); give e.g. 1,2,3,4,5 or none");
     }
     out.push_back(v);
   }
-  if (out.empty()) throw UsageError("--subjects: give subject ids 1..5, e.g. 1,3,5, or none");
+  if (out.empty()) throw Error("--subjects: give subject ids 1..5, e.g. 1,3,5, or none");
   return out;
 }
 
@@ -82,11 +82,11 @@ std::vector<experiment::Experiment> parse_experiments(const std::string& text) {
       }
     }
     if (!found) {
-      throw UsageError("--experiments: unknown experiment '" + s +
+      throw Error("--experiments: unknown experiment '" + s +
                        "'; known: step, sine-no-subject, sine-subject, disturbance");
     }
   }
-  if (out.empty()) throw UsageError("--experiments: give at least one experiment");
+  if (out.empty()) throw Error("--experiments: give at least one experiment");
   return out;
 }
 
@@ -150,7 +150,7 @@ int cmd_reproduce(ReproduceArgs a) {
     try {
       o.sweep_frequencies_hz = experiment::parse_frequency_list(a.sweep);
     } catch (const std::invalid_argument& e) {
-      throw UsageError(std::string("--sweep-frequency: ") + e.what());
+      throw Error(std::string("--sweep-frequency: ") + e.what());
     }
   }
   o.protocol.seed = static_cast<std::uint64_t>(a.seed);
@@ -159,7 +159,7 @@ int cmd_reproduce(ReproduceArgs a) {
   try {
     experiment::validate(o);
   } catch (const std::invalid_argument& e) {
-    throw UsageError(e.what());
+    throw Error(e.what());
   }
   const auto res = experiment::reproduce(o, experiment::default_controller_maker(), progress_printer(a.quiet, "reproduce"));
   fmt::print("reproduce: {} runs of {} in {:.1f} s ({:.1f} s runs, {:.1f} s figures)\n", res.runs.size(),
@@ -189,13 +189,13 @@ int cmd_sweep(ReproduceArgs a, const std::string& spec) {
   try {
     o.sweep_frequencies_hz = experiment::parse_frequency_list(spec);
   } catch (const std::invalid_argument& e) {
-    throw UsageError(std::string("--frequencies: ") + e.what());
+    throw Error(std::string("--frequencies: ") + e.what());
   }
   o.protocol.seed = static_cast<std::uint64_t>(a.seed);
   try {
     experiment::validate(o);
   } catch (const std::invalid_argument& e) {
-    throw UsageError(e.what());
+    throw Error(e.what());
   }
   const auto sw = experiment::sweep_frequency(o, experiment::default_controller_maker(), progress_printer(a.quiet, "sweep"));
   std::error_code ec;

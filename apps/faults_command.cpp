@@ -26,7 +26,7 @@ int cmd_faults(const runtime::FaultMatrixOptions& opt, bool json, bool quiet, bo
     bar.update(static_cast<double>(done) / static_cast<double>(total));
   });
   bar.done();
-  if (res.total == 0) throw UsageError("no scenario matches --only '" + opt.only + "' (see --list)");
+  if (res.total == 0) throw Error("no scenario matches --only '" + opt.only + "' (see --list)");
   if (json) {
     std::puts(runtime::fault_matrix_json(res).c_str());
   } else {

@@ -5,7 +5,7 @@
 #include <exception>
 
 #include "commands.hpp"
-#include "softankle/config/loader.hpp"
+#include "softankle/core/error.hpp"
 
 int main(int argc, char** argv) {
   CLI::App app{"softankle: the compliant ankle rehabilitation robot (model, simulated robot, controllers, "
@@ -28,11 +28,9 @@ int main(int argc, char** argv) {
   }
   try {
     return reg.run();
-  } catch (const softankle::config::ConfigError& e) {
-    std::fprintf(stderr, "error: invalid configuration:\n%s\n", e.what());
-    return 2;
-  } catch (const softankle::apps::UsageError& e) {
-    std::fprintf(stderr, "error: %s\n", e.what());
+  } catch (const softankle::Error& e) {
+    const bool several = e.problems().size() > 1;
+    std::fprintf(stderr, "error:%s%s\n", several ? "\n" : " ", e.what());
     return 2;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "error: %s\n", e.what());

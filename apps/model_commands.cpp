@@ -61,7 +61,7 @@ int cmd_fk(const RobotOption& ro, const std::vector<double>& a_mm, bool json) {
   const Vec3 x(a_mm[0] * 1e-3, a_mm[1] * 1e-3, a_mm[2] * 1e-3);
   const model::FkResult r = model::forward_kinematics(robot.geometry, x);
   if (!r.converged) {
-    throw UsageError(fmt::format(
+    throw Error(fmt::format(
         "actuator positions [{}, {}, {}] mm are not reachable by the platform: the best pose (theta = {:.2f} deg, "
         "phi = {:.2f} deg) leaves a wire-length residual of {:.3f} mm after {} iterations (accepted: <= 0.1 mm)",
         a_mm[0], a_mm[1], a_mm[2], rad2deg(r.q[0]), rad2deg(r.q[1]), r.residual_m * 1e3, r.iterations));
@@ -81,9 +81,9 @@ int cmd_fk(const RobotOption& ro, const std::vector<double>& a_mm, bool json) {
 }
 
 int cmd_workspace(const RobotOption& ro, double range_deg, double step_deg, const std::string& png, bool json) {
-  if (!(range_deg > 0.0 && range_deg <= 60.0)) throw UsageError(fmt::format("--range-deg {} is outside (0, 60]", range_deg));
+  if (!(range_deg > 0.0 && range_deg <= 60.0)) throw Error(fmt::format("--range-deg {} is outside (0, 60]", range_deg));
   if (!(step_deg > 0.0 && step_deg <= range_deg)) {
-    throw UsageError(fmt::format("--step-deg {} is outside (0, range = {}]", step_deg, range_deg));
+    throw Error(fmt::format("--step-deg {} is outside (0, range = {}]", step_deg, range_deg));
   }
   const model::RobotParams robot = ro.load();
   const auto pts = model::workspace_grid(robot.geometry, deg2rad(range_deg), deg2rad(step_deg));
@@ -108,7 +108,7 @@ int cmd_workspace(const RobotOption& ro, double range_deg, double step_deg, cons
     const fs::path data = fs::path(png).replace_extension(".dat");
     {
       std::ofstream out(data);
-      if (!out) throw UsageError("cannot write " + data.string());
+      if (!out) throw Error("cannot write " + data.string());
       double last = NAN;
       for (const auto& p : pts) {
         if (!std::isnan(last) && p.q[0] != last) out << "\n";
@@ -124,7 +124,7 @@ int cmd_workspace(const RobotOption& ro, double range_deg, double step_deg, cons
         "set cbrange [-0.3:0.6]\nset contour base\nset cntrparam levels discrete 0\nset size ratio -1\n"
         "splot {} using 1:2:3 with pm3d notitle\n",
         experiment::gnuplot_quote(png), experiment::gnuplot_quote(data.string()));
-    if (!experiment::run_gnuplot(script, &err)) throw UsageError("cannot draw " + png + ": " + err);
+    if (!experiment::run_gnuplot(script, &err)) throw Error("cannot draw " + png + ": " + err);
   }
   if (json) {
     nlohmann::json j;

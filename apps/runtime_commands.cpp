@@ -7,6 +7,7 @@
 #include <atomic>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <memory>
 #include <string>
 
@@ -14,7 +15,7 @@
 
 #include "commands.hpp"
 #include "softankle/experiment/simulate.hpp"
-#include "softankle/runtime/run.hpp"
+#include "softankle/experiment/run.hpp"
 
 namespace softankle::apps {
 
@@ -53,9 +54,9 @@ class StatusLine {
     enabled_ = !quiet && (::isatty(STDERR_FILENO) != 0 || (env != nullptr && env[0] == '1'));
   }
   bool enabled() const { return enabled_; }
-  void show(const runtime::RunStatus& s) {
+  void show(const experiment::RunStatus& s) {
     if (!enabled_) return;
-    const std::string state = s.safety != runtime::SafetyLevel::kOk
+    const std::string state = s.safety != runtime::SafetyState::kOk
                                   ? fmt::format("{} ({})", runtime::to_string(s.safety), s.fault)
                                   : std::string(s.stopping ? "stopping" : runtime::to_string(s.hw));
     std::fprintf(stderr, "\r%9.3f s  %-22s  err %6.3f deg (max %6.3f)  p %5.3f %5.3f %5.3f bar  overruns %llu ",
@@ -74,28 +75,40 @@ class StatusLine {
 };
 
 /// The backends `run --backend` accepts, by scheme: the in-process simulated robot ("sim"), and each one added here.
-runtime::BackendMakers backends() {
-  runtime::BackendMakers b = runtime::default_backends();
+experiment::BackendMakers backends() {
+  experiment::BackendMakers b = experiment::default_backends();
   // udp://HOST:PORT (the robot, or `softankle serve-sim`, across the network) is among the defaults.
   return b;
 }
 
-int cmd_run(runtime::RunRequest req, bool quiet, bool json) {
-  // Default output directory: runs/<scenario file name without extension>.
-  if (req.out_dir.empty()) req.out_dir = "runs/" + std::filesystem::path(req.scenario_path).stem().string();
+/// A fresh directory for a run without --out: runs/<scenario>-<YYYYmmdd-HHMMSS>[-N] (never one an earlier run used).
+std::string fresh_run_dir(const std::string& scenario_path) {
+  const std::time_t now = std::time(nullptr);
+  std::tm tm{};
+  localtime_r(&now, &tm);
+  char stamp[32];
+  std::strftime(stamp, sizeof stamp, "%Y%m%d-%H%M%S", &tm);
+  const std::string base = "runs/" + std::filesystem::path(scenario_path).stem().string() + "-" + stamp;
+  std::string dir = base;
+  for (int k = 2; std::filesystem::exists(dir); ++k) dir = base + "-" + std::to_string(k);
+  return dir;
+}
+
+int cmd_run(experiment::RunRequest req, bool quiet, bool json) {
+  if (req.out_dir.empty()) req.out_dir = fresh_run_dir(req.scenario_path);
   StatusLine line(quiet);
-  runtime::RunHooks hooks;
+  experiment::RunHooks hooks;
   hooks.on_start = [](runtime::Loop& loop) {
     g_loop.store(&loop, std::memory_order_relaxed);
     if (g_stop_signal.load(std::memory_order_relaxed) != 0) loop.request_stop();
   };
   hooks.on_end = [] { g_loop.store(nullptr, std::memory_order_relaxed); };
-  if (line.enabled()) hooks.on_status = [&line](const runtime::RunStatus& s) { line.show(s); };
+  if (line.enabled()) hooks.on_status = [&line](const experiment::RunStatus& s) { line.show(s); };
   hooks.on_message = [](const std::string& m) { std::fprintf(stderr, "%s\n", m.c_str()); };
   install_stop_handlers();
 
-  const runtime::RunOutcome out =
-      runtime::run(req, experiment::default_controller_maker(), backends(), hooks);
+  const experiment::RunOutcome out =
+      experiment::run(req, experiment::default_controller_maker(), backends(), hooks);
   line.done();
   if (json) {
     std::puts(out.summary_json.c_str());
@@ -113,7 +126,9 @@ int cmd_run(runtime::RunRequest req, bool quiet, bool json) {
     }
     const int sig = g_stop_signal.load();
     if (out.reason == runtime::StopReason::kFault) {
-      fmt::print("  stopped on a fault: {} (valves vented); report: {}\n", out.fault,
+      const auto& sv = out.supervisor;
+      fmt::print("  stopped on a fault: {}, detected at {:.3f} s (cycle {}), valves vented at {:.3f} s; report: {}\n",
+                 out.fault, sv.t_s, out.stats.first_fault.detect_cycle, sv.vented_t_s,
                  out.fault_reports.empty() ? std::string("none written") : out.fault_reports.front());
     } else {
       const char* why = out.reason == runtime::StopReason::kRequested && sig != 0 ? signal_name(sig) : "end of run";
@@ -123,15 +138,28 @@ int cmd_run(runtime::RunRequest req, bool quiet, bool json) {
         fmt::print("  the supervisor raised a fault during the stop: {}\n", out.fault_during_stop);
       }
     }
-    fmt::print("  log: {} ({} cycles, complete)\n  summary: {}\n", out.log_path, out.log.written, out.summary_path);
+    if (out.log_complete()) {
+      fmt::print("  log: {} ({} cycles, complete)\n  summary: {}\n", out.log_path, out.log.written, out.summary_path);
+    } else {
+      fmt::print("  log: {}: INCOMPLETE: {} of {} cycles written ({} lost in a failed write, {} dropped by a full "
+                 "ring){}\n",
+                 out.log_path, out.log.written, out.stats.cycles, out.log.lost, out.ring_dropped,
+                 out.log.first_error.empty() ? "" : "; " + out.log.first_error);
+      if (!out.summary_error.empty()) {
+        fmt::print("  summary: NOT WRITTEN: {}\n", out.summary_error);
+      } else {
+        fmt::print("  summary: {}\n", out.summary_path);
+      }
+    }
   }
-  return out.reason == runtime::StopReason::kFault ? 1 : 0;
+  if (out.reason == runtime::StopReason::kFault) return 1;
+  return out.log_complete() ? 0 : 1;
 }
 
 void add_run(CLI::App& app, Registry& reg) {
   auto* sub = app.add_subcommand("run", "drive a robot through the fixed-rate loop (default: the simulated robot, in "
                                         "real time at 1 kHz); Ctrl-C is a protective stop");
-  auto req = std::make_shared<runtime::RunRequest>();
+  auto req = std::make_shared<experiment::RunRequest>();
   auto quiet = std::make_shared<bool>(false);
   auto json = std::make_shared<bool>(false);
   auto no_rt = std::make_shared<bool>(false);
@@ -141,7 +169,9 @@ void add_run(CLI::App& app, Registry& reg) {
   sub->add_option("--controller", req->controller, "controller name (default: the scenario's)");
   sub->add_option("--controller-config", req->controller_file,
                   "controller gains (default: config/controllers/NAME.yaml)");
-  sub->add_option("--out", req->out_dir, "output directory (log.csv, summary.json, fault reports; default runs/<scenario>)");
+  sub->add_option("--out", req->out_dir, "output directory, new or empty (log.csv, summary.json, fault reports; "
+                                         "default: a fresh runs/<scenario>-<date>-<time>)");
+  sub->add_flag("--overwrite", req->overwrite, "replace an earlier run in the --out directory");
   sub->add_option("--rate", req->rate_hz, "loop rate [Hz] (default: the robot's control rate, 1000)")
       ->check(CLI::Range(100.0, 10000.0));
   sub->add_option("--duration", req->duration_s, "run length [s] (default: the scenario's)")
@@ -151,7 +181,7 @@ void add_run(CLI::App& app, Registry& reg) {
   sub->add_flag("--quiet", *quiet, "no status line");
   sub->add_flag("--json", *json, "print the summary as one JSON object");
   reg.on(sub, [=] {
-    runtime::RunRequest r = *req;
+    experiment::RunRequest r = *req;
     r.realtime_setup = !*no_rt;
     return cmd_run(r, *quiet, *json);
   });

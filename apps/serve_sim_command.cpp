@@ -13,7 +13,7 @@
 #include "commands.hpp"
 #include "softankle/runtime/loop.hpp"
 #include "softankle/runtime/sim_server.hpp"
-#include "softankle/sim/runner.hpp"
+#include "softankle/config/loader.hpp"
 #include "softankle/sim/scenario.hpp"
 
 namespace softankle::apps {
@@ -49,12 +49,12 @@ void set_period(model::RobotParams* r, double period) {
 int cmd_serve_sim(const ServeRequest& req) {
   sim::Scenario scenario;
   if (!req.scenario_path.empty()) {
-    scenario = sim::load_scenario(req.scenario_path);
+    scenario = config::load_scenario(req.scenario_path);
   } else {
     scenario.name = "serve-sim";
     scenario.description = "the shipped robot, no subject";
   }
-  sim::RunSetup setup = sim::prepare_run(scenario);
+  sim::RunSetup setup = config::prepare_run(scenario);
   if (req.rate_hz > 0.0) {
     set_period(&setup.truth, 1.0 / req.rate_hz);
     set_period(&setup.nominal, 1.0 / req.rate_hz);
@@ -71,7 +71,7 @@ int cmd_serve_sim(const ServeRequest& req) {
   try {
     server = std::make_unique<runtime::SimServer>(setup, o);
   } catch (const std::invalid_argument& e) {
-    throw UsageError(e.what());
+    throw Error(e.what());
   }
   std::string err;
   if (!server->open(&err)) throw std::runtime_error(err);

@@ -12,21 +12,31 @@ namespace softankle::apps {
 
 namespace {
 int cmd_simulate(const experiment::SimulateRequest& req, bool json, bool quiet) {
-  if (req.out_dir.empty()) throw UsageError("--out DIR is required (the log and the summary are written there)");
+  if (req.out_dir.empty()) throw Error("--out DIR is required (the log and the summary are written there)");
   ProgressLine bar("simulate", quiet);
   const auto out = experiment::simulate(req, experiment::default_controller_maker(),
                                         [&](double f) { bar.update(f); });
   bar.done();
+  const int rc = out.supervisor.stopped() ? 1 : 0;  // 1: the supervisor stopped the run, as `run` does
   if (json) {
     std::puts(out.summary_json.c_str());
-    return 0;
+    return rc;
   }
-  fmt::print("{}: {} periods of {} ({}), seed {}\n", out.setup.scenario.name, out.result.rows.size(),
-             out.result.controller.empty() ? "open loop" : out.result.controller,
+  fmt::print("{}: {} cycles of {} ({}), seed {}\n", out.setup.scenario.name, out.stats.cycles, out.controller,
              out.setup.subject ? fmt::format("subject {}", out.setup.subject->id) : "no subject",
              out.setup.scenario.seed);
-  if (out.result.aborted) fmt::print("  run stopped early: {}\n", out.result.abort_reason);
-  if (!out.result.controller.empty()) {
+  const auto& sv = out.supervisor;
+  const auto clipped = sv.clipped_cycles[0] + sv.clipped_cycles[1] + sv.clipped_cycles[2];
+  if (sv.stopped()) {
+    fmt::print("  supervisor: STOPPED the run at t = {:.3f} s: {} (valves vented at {:.3f} s); the figures below "
+               "are of the run up to there\n",
+               sv.t_s, sv.text, sv.vented_t_s);
+  } else {
+    fmt::print("  supervisor: never stopped the run; it limited the command in {} cycles{}\n", clipped,
+               sv.during_stop.empty() ? "" : "; during the final stop: " + sv.during_stop);
+  }
+  const auto active = out.active_rows();
+  if (out.controller != "open-loop") {
     const auto& m = out.metrics;
     fmt::print("  evaluated {:.1f}-{:.1f} s\n", m.from_s, m.to_s);
     fmt::print("  actuator ME [mm] {:.3f} {:.3f} {:.3f}   AE [mm] {:.3f} {:.3f} {:.3f}\n", m.actuator_me_mm[0],
@@ -35,20 +45,20 @@ int cmd_simulate(const experiment::SimulateRequest& req, bool json, bool quiet) 
     fmt::print("  angle ME [deg] theta {:.3f} phi {:.3f}   AE [deg] {:.3f} {:.3f}   RMSD [deg] {:.3f} {:.3f}\n",
                m.angle_me_deg[0], m.angle_me_deg[1], m.angle_ae_deg[0], m.angle_ae_deg[1], m.angle_rmsd_deg[0],
                m.angle_rmsd_deg[1]);
-  } else if (!out.result.rows.empty()) {
-    const auto& r = out.result.rows.back();
+  } else if (!active.empty()) {
+    const auto& r = active.back();
     fmt::print("  final pose theta {:.3f} deg, phi {:.3f} deg; pressures {:.3f} {:.3f} {:.3f} bar\n",
-               rad2deg(r.q_true[0]), rad2deg(r.q_true[1]), pa2bar(r.pressure_pa[0]), pa2bar(r.pressure_pa[1]),
-               pa2bar(r.pressure_pa[2]));
+               rad2deg(r.q_true[0]), rad2deg(r.q_true[1]), pa2bar(r.p_true[0]), pa2bar(r.p_true[1]),
+               pa2bar(r.p_true[2]));
   }
   fmt::print("  log: {}\n  summary: {}\n", out.log_path, out.summary_path);
-  return 0;
+  return rc;
 }
 }  // namespace
 
 void add_sim_commands(CLI::App& app, Registry& reg) {
-  auto* sub = app.add_subcommand("simulate", "run a scenario on the simulated robot (open loop, or closed loop "
-                                             "with --controller)");
+  auto* sub = app.add_subcommand("simulate", "run a scenario on the simulated robot, on simulated time, through the "
+                                             "one loop and its supervisor (exit 1 if the supervisor stops it)");
   auto req = std::make_shared<experiment::SimulateRequest>();
   auto json = std::make_shared<bool>(false);
   auto quiet = std::make_shared<bool>(false);
@@ -58,6 +68,7 @@ void add_sim_commands(CLI::App& app, Registry& reg) {
   sub->add_option("--controller", req->controller, "bs-smc, abs-smc, pid, actuator-pid, bs-smc-oracle, abs-smc-oracle");
   sub->add_option("--controller-config", req->controller_file, "controller gains (default: config/controllers/NAME.yaml)");
   sub->add_option("--seed", *seed, "override the scenario's seed")->check(CLI::Range(0LL, 2147483647LL));
+  sub->add_flag("--overwrite", req->overwrite, "replace an earlier result in the output directory");
   sub->add_flag("--json", *json, "print the summary as one JSON object");
   sub->add_flag("--quiet", *quiet, "no progress line");
   reg.on(sub, [=] {

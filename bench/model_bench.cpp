@@ -7,7 +7,9 @@
 #include "softankle/model/subject.hpp"
 #include "softankle/model/valve.hpp"
 #include "softankle/sim/plant.hpp"
-#include "softankle/sim/runner.hpp"
+#include "softankle/runtime/loop.hpp"
+#include "softankle/runtime/scenario_run.hpp"
+#include "softankle/runtime/sim_backend.hpp"
 
 using namespace softankle;
 
@@ -81,8 +83,8 @@ static void BM_PlantStep(benchmark::State& st) {
 }
 BENCHMARK(BM_PlantStep);
 
-// A 60-s open-loop run (60 000 periods) with a subject and every effect, through the scenario runner (log kept in
-// memory, no file output).
+// A 60-s open-loop run (60 000 periods) with a subject and every effect, through the one loop on simulated time (the
+// simulated robot, the supervisor, a record per cycle kept in memory; no file output).
 static void BM_Simulate60s(benchmark::State& st) {
   sim::RunSetup setup;
   setup.truth = sim::make_true_robot(model::RobotParams{}, model::TruthOffsets{}, 1);
@@ -102,8 +104,15 @@ static void BM_Simulate60s(benchmark::State& st) {
   ol.muscles[2].phase_rad = 4.0;
   setup.scenario.open_loop = ol;
   for (auto _ : st) {
-    const sim::RunResult r = sim::run(setup, nullptr, {});
-    benchmark::DoNotOptimize(r.rows.data());
+    runtime::RunPlan plan = runtime::plan_run(setup, "", "", {});
+    runtime::SimulatedClock clock;
+    runtime::SimBackend robot(setup, clock);
+    runtime::MemorySink sink(runtime::record_capacity(plan));
+    runtime::Loop loop(plan.loop, clock, robot, *plan.controller, plan.supervisor, nullptr, &sink);
+    loop.prepare(nullptr);
+    loop.run();
+    benchmark::DoNotOptimize(sink.rows().data());
+    if (loop.stats().first_fault.any()) st.SkipWithError(loop.stats().first_fault.text.data());
   }
   st.SetLabel("60 s simulated");
 }

@@ -7,6 +7,7 @@
 #include <filesystem>
 
 #include "softankle/experiment/reproduce.hpp"
+#include "softankle/experiment/simulate.hpp"
 
 namespace {
 
@@ -78,5 +79,21 @@ void BM_OneSineRun(benchmark::State& state) {
   run(state, o);
 }
 BENCHMARK(BM_OneSineRun)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(1)->Repetitions(3);
+
+// The same run with its metrics computed on the fly and no per-cycle record kept (what a study's task does).
+void BM_OneSineRunNoLog(benchmark::State& state) {
+  softankle::experiment::SimulateRequest req;
+  req.scenario_path = std::string(SOFTANKLE_SOURCE_DIR) + "/scenarios/sine-subject-1.yaml";
+  req.controller = "abs-smc";
+  req.keep_records = false;
+  const auto maker = softankle::experiment::default_controller_maker();
+  for (auto _ : state) {
+    const auto out = softankle::experiment::simulate(req, maker);
+    benchmark::DoNotOptimize(out.metrics.angle_me_deg.data());
+    state.counters["cycles"] = static_cast<double>(out.stats.cycles);
+    if (!out.completed()) state.SkipWithError("the supervisor stopped the run");
+  }
+}
+BENCHMARK(BM_OneSineRunNoLog)->Unit(benchmark::kMillisecond)->UseRealTime()->Repetitions(5);
 
 }  // namespace

@@ -17,15 +17,14 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "softankle/control/trajectory.hpp"
 #include "softankle/experiment/simulate.hpp"
 #include "softankle/runtime/log_ring.hpp"
 #include "softankle/runtime/loop.hpp"
-#include "softankle/runtime/run.hpp"
-#include "softankle/runtime/safety_filter.hpp"
 #include "softankle/runtime/sim_backend.hpp"
-#include "softankle/sim/runner.hpp"
+#include "softankle/runtime/supervisor.hpp"
 
 #include "runtime_workload.hpp"
 
@@ -38,12 +37,11 @@ using bench::bench_seconds;
 using bench::bench_trajectory;
 sim::RunSetup bench_setup() { return bench::bench_setup("runtime-bench"); }
 
-using BackendFactory = std::function<std::unique_ptr<runtime::HardwareInterface>(const sim::RunSetup&)>;
+using BackendFactory =
+    std::function<std::unique_ptr<runtime::HardwareInterface>(const sim::RunSetup&, runtime::Clock&)>;
 
-std::unique_ptr<runtime::HardwareInterface> sim_backend(const sim::RunSetup& setup) {
-  runtime::SimBackendOptions o;
-  o.follow_wall_clock = true;
-  return std::make_unique<runtime::SimBackend>(setup, o);
+std::unique_ptr<runtime::HardwareInterface> sim_backend(const sim::RunSetup& setup, runtime::Clock& clock) {
+  return std::make_unique<runtime::SimBackend>(setup, clock);
 }
 
 void us_counter(benchmark::State& st, const char* name, double seconds) {
@@ -59,19 +57,20 @@ static void BM_LoopTiming(benchmark::State& st, const BackendFactory& make_backe
   for (auto _ : st) {
     std::string label;
     auto controller = bench_controller(setup, &label);
-    auto hw = make_backend(setup);
-    runtime::SupervisorFilter safety(runtime::SupervisorConfig(setup.nominal, setup.subject->rom));
+    runtime::MonotonicClock clock;
+    auto hw = make_backend(setup, clock);
+    const runtime::SupervisorConfig safety(setup.nominal, setup.subject->rom);
     runtime::LogRing ring(8192);
     const std::string log_path = (std::filesystem::temp_directory_path() / "softankle_runtime_bench.csv").string();
-    runtime::CsvFileSink sink(log_path);
-    runtime::LogWriter writer(ring, sink);
+    runtime::CsvRecordFile file(log_path);
+    runtime::LogWriter writer(ring, file);
+    runtime::RingSink sink(ring);
     runtime::LoopConfig cfg;
-    cfg.realtime = true;
     cfg.duration_s = seconds;
     cfg.collect_timing = true;
     cfg.after_fault_s = -1.0;  // keep timing a vented loop rather than stop early
     cfg.geometry = setup.nominal.geometry;
-    runtime::Loop loop(cfg, *hw, *controller, safety, &traj, &ring);
+    runtime::Loop loop(cfg, clock, *hw, *controller, safety, &traj, &sink);
     std::string err;
     if (!loop.prepare(&err)) {
       st.SkipWithError(err.c_str());
@@ -99,12 +98,12 @@ static void BM_LoopTiming(benchmark::State& st, const BackendFactory& make_backe
     st.counters["cycles"] = static_cast<double>(s.cycles);
     st.counters["overruns"] = static_cast<double>(s.overruns);
     st.counters["missed"] = static_cast<double>(s.missed_deadlines);
-    st.counters["log_drops"] = static_cast<double>(s.log_drops);
+    st.counters["log_drops"] = static_cast<double>(ring.dropped());
     st.counters["faults"] = static_cast<double>(s.faults);
     st.counters["mlock"] = rt.memory_locked ? 1.0 : 0.0;
     st.counters["fifo"] = rt.fifo ? 1.0 : 0.0;
     st.SetLabel(label + ", " + std::to_string(static_cast<int>(seconds)) + " s at 1 kHz" +
-                (s.faults > 0 ? ", fault: " + std::string(safety.fault_name()) : ""));
+                (s.faults > 0 ? ", fault: " + std::string(loop.supervisor().fault_text()) : ""));
   }
 }
 BENCHMARK_CAPTURE(BM_LoopTiming, Sim, BackendFactory(sim_backend))
@@ -118,25 +117,79 @@ static void BM_CycleCompute_Sim(benchmark::State& st) {
   const control::Trajectory traj = bench_trajectory();
   std::string label;
   auto controller = bench_controller(setup, &label);
-  runtime::SimBackend hw(setup);
-  runtime::SupervisorFilter safety(runtime::SupervisorConfig(setup.nominal, setup.subject->rom));
+  runtime::SimulatedClock clock;
+  runtime::SimBackend hw(setup, clock);
   runtime::LogRing ring(1 << 12);
+  runtime::RingSink sink(ring);
   runtime::LoopConfig cfg;
-  cfg.realtime = false;
   cfg.after_fault_s = -1.0;
   cfg.geometry = setup.nominal.geometry;
-  runtime::Loop loop(cfg, hw, *controller, safety, &traj, &ring);
+  runtime::Loop loop(cfg, clock, hw, *controller, runtime::SupervisorConfig(setup.nominal, setup.subject->rom), &traj,
+                     &sink);
   if (!loop.prepare(nullptr)) {
     st.SkipWithError("prepare failed");
     return;
   }
   std::uint64_t k = 0;
-  runtime::LogRecord sink[64];
+  runtime::LogRecord taken[64];
   for (auto _ : st) {
+    clock.sleep_until_ns(static_cast<std::int64_t>(k) * 1'000'000);
     loop.cycle(static_cast<double>(k) * 1e-3, 1e-3);
     ++k;
-    if ((k & 63) == 0) ring.pop(sink, 64);  // what the writer thread would take (a copy, < 1 % of a cycle)
+    if ((k & 63) == 0) ring.pop(taken, 64);  // what the writer thread would take (a copy, < 1 % of a cycle)
   }
-  st.SetLabel(label + (loop.stats().faults > 0 ? ", fault: " + std::string(safety.fault_name()) : ""));
+  st.SetLabel(label + (loop.stats().faults > 0 ? ", fault: " + std::string(loop.supervisor().fault_text()) : ""));
 }
 BENCHMARK(BM_CycleCompute_Sim)->Unit(benchmark::kMicrosecond);
+
+// The supervisor's check of one cycle, on the inputs of a real run (subject 1 on the paper's sine under
+// abs-smc-bounded, replayed in a ring of 4000 cycles): every rule evaluated, the command limited.
+static void BM_SupervisorCheck(benchmark::State& st) {
+  const sim::RunSetup setup = bench_setup();
+  const control::Trajectory traj = bench_trajectory();
+  std::string label;
+  auto controller = bench_controller(setup, &label);
+  struct Input {
+    Measurements meas;
+    control::Reference ref;
+    control::ControlOutput ctrl;
+    double t;
+  };
+  std::vector<Input> inputs;
+  inputs.reserve(4000);
+  {  // record what the loop gave its supervisor in 4 s of a run after the approach
+    runtime::SimulatedClock clock;
+    runtime::SimBackend hw(setup, clock);
+    hw.configure();
+    hw.activate();
+    Measurements m;
+    control::ControlOutput out;
+    hw.read(&m);
+    controller->reset(m);
+    for (int k = 0; k < 7000; ++k) {
+      const double t = k * 1e-3;
+      const control::Reference ref = traj.evaluate(t);
+      controller->step(m, ref, 1e-3, &out);
+      if (k >= 3000) inputs.push_back({m, ref, out, t});
+      hw.write(out.command);
+      clock.sleep_until_ns(static_cast<std::int64_t>(k + 1) * 1'000'000);
+      hw.read(&m);
+    }
+  }
+  runtime::Supervisor sup(runtime::SupervisorConfig(setup.nominal, setup.subject->rom));
+  sup.reset(inputs.front().meas);
+  runtime::SupervisorReport rep;
+  std::size_t i = 0;
+  double t_offset = 0.0;
+  for (auto _ : st) {
+    const Input& in = inputs[i];
+    const runtime::SupervisorInput si{in.meas, in.ref, in.ctrl, in.t + t_offset, 1e-3, false, true, 0};
+    benchmark::DoNotOptimize(sup.check(si, &rep));
+    if (++i == inputs.size()) {  // around again: the same inputs, later
+      i = 0;
+      t_offset += 4.0;
+    }
+  }
+  st.SetLabel(label + (sup.state() != runtime::SafetyState::kOk ? std::string(", fault: ") + sup.fault_text() : ""));
+}
+BENCHMARK(BM_SupervisorCheck)->Unit(benchmark::kMicrosecond)->Repetitions(5);

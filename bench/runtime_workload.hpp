@@ -7,10 +7,11 @@
 #include <memory>
 #include <string>
 
+#include "softankle/config/loader.hpp"
 #include "softankle/control/trajectory.hpp"
 #include "softankle/experiment/simulate.hpp"
-#include "softankle/runtime/run.hpp"
-#include "softankle/sim/runner.hpp"
+#include "softankle/runtime/scenario_run.hpp"
+#include "softankle/sim/scenario.hpp"
 
 namespace softankle::bench {
 
@@ -28,7 +29,7 @@ inline sim::RunSetup bench_setup(const char* name) {
   sc.duration_s = 1e6;
   sc.seed = 1;
   sc.subject_id = 1;
-  return sim::prepare_run(sc);
+  return config::prepare_run(sc);
 }
 
 /// The paper's sine (10 deg, 0.1 Hz) after a 2-s approach from home.

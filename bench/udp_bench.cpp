@@ -28,12 +28,9 @@
 #include "softankle/runtime/log_ring.hpp"
 #include "softankle/runtime/loop.hpp"
 #include "softankle/runtime/protocol.hpp"
-#include "softankle/runtime/run.hpp"
-#include "softankle/runtime/safety_filter.hpp"
 #include "softankle/runtime/sim_backend.hpp"
 #include "softankle/runtime/sim_server.hpp"
 #include "softankle/runtime/udp_backend.hpp"
-#include "softankle/sim/runner.hpp"
 
 #include "runtime_workload.hpp"
 
@@ -148,12 +145,15 @@ static void BM_LockstepCycle_Udp(benchmark::State& st) {
 BENCHMARK(BM_LockstepCycle_Udp)->Unit(benchmark::kMicrosecond);
 
 static void BM_LockstepCycle_Sim(benchmark::State& st) {
-  runtime::SimBackend hw(bench_setup());
+  runtime::SimulatedClock clock;
+  runtime::SimBackend hw(bench_setup(), clock);
   hw.configure();
   hw.activate();
   Measurements m;
   const ValveCommand cmd{Vec3(1.5, 1.5, 1.5), false};
+  const std::int64_t period = runtime::period_ns(hw.period_s());
   for (auto _ : st) {
+    clock.sleep_until_ns(clock.now_ns() + period);
     hw.read(&m);
     hw.write(cmd);
   }
@@ -190,18 +190,19 @@ static void BM_LoopTiming_Udp(benchmark::State& st, const runtime::LinkImpairmen
     o.endpoint.port = server.port();
     o.period_s = setup.truth.integrator.control_period_s;
     runtime::UdpBackend hw(o);
-    runtime::SupervisorFilter safety(runtime::SupervisorConfig(setup.nominal, setup.subject->rom));
+    const runtime::SupervisorConfig safety(setup.nominal, setup.subject->rom);
     runtime::LogRing ring(8192);
     const std::string log_path = (std::filesystem::temp_directory_path() / "softankle_udp_bench.csv").string();
-    runtime::CsvFileSink sink(log_path);
-    runtime::LogWriter writer(ring, sink);
+    runtime::CsvRecordFile file(log_path);
+    runtime::LogWriter writer(ring, file);
+    runtime::RingSink sink(ring);
+    runtime::MonotonicClock clock;
     runtime::LoopConfig cfg;
-    cfg.realtime = true;
     cfg.duration_s = seconds;
     cfg.collect_timing = true;
     cfg.after_fault_s = -1.0;  // keep timing a vented loop rather than stop early
     cfg.geometry = setup.nominal.geometry;
-    runtime::Loop loop(cfg, hw, *controller, safety, &traj, &ring);
+    runtime::Loop loop(cfg, clock, hw, *controller, safety, &traj, &sink);
     if (!loop.prepare(&err)) {
       server.request_stop();
       box.join();
@@ -252,7 +253,7 @@ static void BM_LoopTiming_Udp(benchmark::State& st, const runtime::LinkImpairmen
     st.counters["faults"] = static_cast<double>(s.faults);
     st.counters["fifo"] = rt.fifo ? 1.0 : 0.0;
     st.SetLabel(label + ", " + std::to_string(static_cast<int>(seconds)) + " s at 1 kHz" +
-                (s.faults > 0 ? ", fault: " + std::string(safety.fault_name()) : ""));
+                (s.faults > 0 ? ", fault: " + std::string(loop.supervisor().fault_text()) : ""));
   }
 }
 BENCHMARK_CAPTURE(BM_LoopTiming_Udp, Clean, runtime::LinkImpairment{})

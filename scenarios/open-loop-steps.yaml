@@ -1,5 +1,7 @@
 # Open-loop response of the simulated robot: the muscles' pressures are stepped and ramped while no controller
-# acts. Shows the valve dead time and lag, the muscles' static balance and the platform's motion.
+# acts. Shows the valve dead time and lag, the muscles' static balance and the platform's motion. Like every run it
+# goes through the safety supervisor: the steps are sized so that the platform stays under its speed limit
+# (1.5 rad/s; a 1.0 -> 1.6 bar step swings the platform faster, and the supervisor stops such a run).
 name: open-loop-steps
 description: pressure steps on muscle 1 (plantarflexion), then a ramp on muscle 2 (inversion), muscle 3 constant
 duration_s: 12
@@ -10,7 +12,7 @@ open_loop:
     - kind: steps          # muscle 1: toe side
       initial: 1.0
       steps:
-        - {t_s: 1.0, value: 1.6}
+        - {t_s: 1.0, value: 1.3}
         - {t_s: 4.0, value: 0.8}
         - {t_s: 7.0, value: 1.0}
     - kind: ramp           # muscle 2

@@ -6,6 +6,9 @@
 #include <nlohmann/json.hpp>
 #include <string>
 #include <sys/wait.h>
+#include <unistd.h>
+
+#include <filesystem>
 
 namespace {
 struct Result {
@@ -90,11 +93,13 @@ TEST(Cli, WorkspaceJsonSaysTheRehabilitationRangeIsFeasible) {
 TEST(Cli, SimulateOpenLoopWritesLogAndSummary) {
   const std::string out = ::testing::TempDir() + "sim-open";
   const Result r = run_stdout(std::string("simulate ") + SOFTANKLE_SOURCE_DIR + "/scenarios/open-loop-steps.yaml --out " +
-                              out + " --json");
+                              out + " --overwrite --json");
   ASSERT_EQ(r.code, 0) << r.out;
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["controller"], "open-loop");
-  EXPECT_EQ(j["rows"].get<int>(), 12000);
+  EXPECT_EQ(j["cycles"].get<int>(), 12300) << "12 s, then the protective stop";
+  EXPECT_TRUE(j["completed"].get<bool>());
+  EXPECT_EQ(j["supervisor"]["state"], "ok") << "the shipped steps stay within the supervisor's limits";
   std::FILE* f = std::fopen((out + "/log.csv").c_str(), "r");
   ASSERT_NE(f, nullptr);
   std::fclose(f);
@@ -127,7 +132,7 @@ TEST(Cli, GainsCheckPassesTheShippedFileAndFailsABadOne) {
 TEST(Cli, SimulateClosedLoopReportsMetricsAndTheAdaptiveLaw) {
   const std::string out = ::testing::TempDir() + "sim-closed";
   const Result r = run_stdout(std::string("simulate ") + SOFTANKLE_SOURCE_DIR +
-                              "/scenarios/sine-no-subject.yaml --controller abs-smc --out " + out + " --json");
+                              "/scenarios/sine-no-subject.yaml --controller abs-smc --out " + out + " --overwrite --json");
   ASSERT_EQ(r.code, 0) << r.out;
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["controller"], "abs-smc");
@@ -138,5 +143,34 @@ TEST(Cli, SimulateClosedLoopReportsMetricsAndTheAdaptiveLaw) {
   EXPECT_LT(j["metrics"]["angle_me_deg"][0].get<double>(), 5.0);
   EXPECT_LT(j["metrics"]["angle_me_deg"][1].get<double>(), 5.0);
   // a closed-loop scenario without a controller is a clear error
-  EXPECT_EQ(run(std::string("simulate ") + SOFTANKLE_SOURCE_DIR + "/scenarios/sine-no-subject.yaml --out " + out).code, 2);
+  EXPECT_EQ(run(std::string("simulate ") + SOFTANKLE_SOURCE_DIR + "/scenarios/sine-no-subject.yaml --out " + out +
+                " --overwrite").code,
+            2);
+}
+
+// A desired path that crosses a supervisor limit: simulate and run both report the rule and exit with 1 (0 ran to
+// the end, 1 stopped by the supervisor, 2 bad input).
+TEST(Cli, ASupervisorStopIsExitOneInSimulateAsInRun) {
+  const std::string dir = ::testing::TempDir() + "supervisor-stop-" + std::to_string(::getpid());
+  std::filesystem::create_directories(dir);
+  const std::string scenario = dir + "/beyond.yaml";
+  std::FILE* f = std::fopen(scenario.c_str(), "w");
+  std::fputs("name: beyond-limit\nduration_s: 6\ntrajectory:\n  kind: step\n  from_deg: [0, 0]\n"
+             "  to_deg: [33, 0]\n  step_time_s: 3.0\n",
+             f);
+  std::fclose(f);
+  const Result s = run_stdout("simulate " + scenario + " --controller abs-smc --out " + dir + "/sim --json");
+  EXPECT_EQ(s.code, 1) << s.out;
+  const auto j = nlohmann::json::parse(s.out);
+  EXPECT_EQ(j["supervisor"]["rule"], "reference-limit");
+  EXPECT_EQ(j["supervisor"]["t_s"].get<double>(), 3.0);
+  EXPECT_FALSE(j["completed"].get<bool>());
+  const Result text = run("simulate " + scenario + " --controller abs-smc --out " + dir + "/sim --overwrite");
+  EXPECT_EQ(text.code, 1);
+  EXPECT_NE(text.out.find("supervisor: STOPPED the run at t = 3.000 s: reference-limit"), std::string::npos)
+      << text.out;
+  const Result r = run("run " + scenario + " --controller abs-smc --fast --quiet --out " + dir + "/run");
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_NE(r.out.find("reference-limit"), std::string::npos) << r.out;
+  std::filesystem::remove_all(dir);
 }

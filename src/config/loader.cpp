@@ -7,40 +7,12 @@
 #include <set>
 #include <utility>
 
+#include "softankle/sim/plant.hpp"
 #include "yaml_reader.hpp"
 
 namespace softankle::config {
 
-// ---- Problem, ConfigError ---------------------------------------------------------------------------------------
-std::string Problem::message() const {
-  std::string s = file;
-  if (line > 0) s += ":" + std::to_string(line);
-  s += ": ";
-  if (key.empty()) {
-    s += value;
-  } else if (value.empty()) {
-    s += key + " is missing";
-  } else {
-    s += key + " = " + value;
-  }
-  return s + ": expected " + expected;
-}
-
-namespace {
-std::string join_messages(const std::vector<Problem>& problems) {
-  if (problems.empty()) return "configuration error";
-  std::string s;
-  for (const auto& p : problems) {
-    if (!s.empty()) s += '\n';
-    s += p.message();
-  }
-  return s;
-}
-}  // namespace
-
-ConfigError::ConfigError(std::vector<Problem> problems)
-    : std::runtime_error(join_messages(problems)), problems_(std::move(problems)) {}
-
+// ---- Problem, Error ---------------------------------------------------------------------------------------
 // ---- where the configuration lives -----------------------------------------------------------------------------
 std::string default_config_dir() {
   namespace fs = std::filesystem;
@@ -345,6 +317,43 @@ model::TruthOffsets load_truth(const std::string& path) {
   }
   r.throw_if_problems();
   return t;
+}
+
+// ---- a run's setup ---------------------------------------------------------------------------------------------
+
+sim::RunSetup prepare_run(const sim::Scenario& scenario) {
+  sim::RunSetup s;
+  s.scenario = scenario;
+  s.robot_file = scenario.robot_file.empty() ? config_path("robot.yaml") : scenario.robot_file;
+  const model::RobotParams loaded = load_robot(s.robot_file);
+  s.nominal = sim::make_nominal_robot(loaded);
+  if (scenario.truth_file == "none") {
+    s.truth_is_nominal = true;
+    s.truth_file = "none";
+    s.offsets = model::TruthOffsets{1.0, 1.0, 1.0, Vec3::Zero(), 0.0, false};
+    s.truth = s.nominal;
+  } else {
+    s.truth_file = scenario.truth_file.empty() ? config_path("truth.yaml") : scenario.truth_file;
+    s.offsets = load_truth(s.truth_file);
+    s.truth = sim::make_true_robot(loaded, s.offsets, scenario.seed);
+  }
+  if (scenario.subject_id) {
+    s.subjects_file = config_path("subjects.yaml");
+    const SubjectsConfig sc = load_subjects(s.subjects_file);
+    for (const auto& sub : sc.subjects) {
+      if (sub.id == *scenario.subject_id) {
+        model::Subject chosen = sub;
+        chosen.impedance = model::draw_impedance(sc.ranges, sub, scenario.seed);
+        chosen.torque = scenario.subject_torque;
+        s.subject = chosen;
+      }
+    }
+    if (!s.subject) {
+      throw Error(Problem{scenario.file, "subject.id", std::to_string(*scenario.subject_id),
+                        "a subject id listed in " + s.subjects_file});
+    }
+  }
+  return s;
 }
 
 }  // namespace softankle::config

@@ -323,7 +323,7 @@ void YamlReader::report_unknown_keys() {
 
 void YamlReader::throw_if_problems() {
   check_unknown_keys();
-  if (!problems_.empty()) throw ConfigError(problems_);
+  if (!problems_.empty()) throw Error(problems_);
 }
 
 // ---- structure --------------------------------------------------------------------------------------------------

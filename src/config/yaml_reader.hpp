@@ -6,7 +6,7 @@
 // line, full dotted key, the value as written, what is accepted) and returns a placeholder (NaN for numbers, 0, false,
 // "") that must not be used. Every key a getter asks for is remembered per mapping, so that at the end every key
 // nobody asked for is reported as unknown (with the accepted keys and the nearest one). throw_if_problems() then
-// throws ConfigError with every problem of the file at once.
+// throws Error with every problem of the file at once.
 //
 // Typical use:
 //   YamlReader r(path);
@@ -145,7 +145,7 @@ class YamlReader {
   std::size_t problem_count() const { return problems_.size(); }
   /// Reports every key of every mapping visited so far that no getter asked for (once per key).
   void check_unknown_keys();
-  /// check_unknown_keys(), then throws ConfigError with every problem if there is any.
+  /// check_unknown_keys(), then throws Error with every problem if there is any.
   void throw_if_problems();
 
  private:

@@ -145,7 +145,7 @@ void read_actuator_pid(YamlReader& r, const Node& root, ActuatorPidConfig* c) {
 ControllerConfig parse(YamlReader& r) {
   const Node root = r.root();
   const std::string kind = r.choice(root, "controller", kKinds);
-  if (!known_kind(kind)) throw config::ConfigError(r.problems());  // nothing else can be read meaningfully
+  if (!known_kind(kind)) throw softankle::Error(r.problems());  // nothing else can be read meaningfully
   ControllerConfig c = default_controller_config(kind);
   c.oracle = r.flag_or(root, "oracle", false);
   if (kind == "bs-smc" || kind == "abs-smc") {
@@ -219,12 +219,12 @@ ControllerConfig load_named_controller_config(const std::string& name) {
   const std::string file = config::config_path("controllers/" + base + ".yaml");
   ControllerConfig c = load_controller_config(file);
   if (c.kind != kind_of(base)) {
-    throw config::ConfigError({{file, "controller", c.kind, "\"" + kind_of(base) + "\" (the file of " + base + ")"}});
+    throw softankle::Error(Problem{file, "controller", c.kind, "\"" + kind_of(base) + "\" (the file of " + base + ")"});
   }
   const Variant* v = find_variant(base);
   if (v != nullptr && c.smc.adaptive.law != v->law) {
-    throw config::ConfigError({{file, "adaptive.law", to_string(c.smc.adaptive.law),
-                                std::string(to_string(v->law)) + " (" + base + ")"}});
+    throw softankle::Error(Problem{file, "adaptive.law", to_string(c.smc.adaptive.law),
+                                   std::string(to_string(v->law)) + " (" + base + ")"});
   }
   c.oracle = c.oracle || oracle;
   return c;

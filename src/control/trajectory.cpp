@@ -15,49 +15,6 @@ namespace softankle::control {
 // ---------------------------------------------------------------------------------------------------------------
 // Errors
 
-std::string TrajectoryProblem::message() const {
-  std::string m;
-  if (!file.empty()) {
-    m += file;
-    if (row > 0) m += fmt::format(":{}", row);
-    m += ": ";
-  } else if (row > 0) {
-    m += fmt::format("row {}: ", row);
-  }
-  if (!column.empty()) {
-    m += column;
-    if (!value.empty()) m += " = " + value;
-    m += ": ";
-  } else if (!value.empty()) {
-    m += "'" + value + "': ";
-  }
-  m += issue;
-  if (!expected.empty()) m += "; accepted: " + expected;
-  return m;
-}
-
-namespace {
-
-constexpr std::size_t kMessagesInWhat = 20;
-constexpr std::size_t kMaxStoredProblems = 200;
-
-std::string join_messages(const std::vector<TrajectoryProblem>& problems) {
-  std::string s;
-  const std::size_t n = std::min(problems.size(), kMessagesInWhat);
-  for (std::size_t i = 0; i < n; ++i) {
-    if (i > 0) s += '\n';
-    s += problems[i].message();
-  }
-  if (problems.size() > n) s += fmt::format("\n... and {} more problem(s)", problems.size() - n);
-  if (problems.empty()) s = "invalid trajectory";
-  return s;
-}
-
-}  // namespace
-
-TrajectoryError::TrajectoryError(std::vector<TrajectoryProblem> problems)
-    : std::runtime_error(join_messages(problems)), problems_(std::move(problems)) {}
-
 // ---------------------------------------------------------------------------------------------------------------
 // Helpers
 
@@ -76,7 +33,7 @@ class Problems {
   explicit Problems(std::string prefix) : prefix_(std::move(prefix)) {}
   void add(const std::string& field, const std::string& value, const std::string& issue,
            const std::string& expected) {
-    list_.push_back({"", 0, prefix_ + field, value, issue, expected});
+    list_.push_back({"", prefix_ + field, value, expected, 0, issue});
   }
   /// x finite and (x > 0 if positive, x >= 0 if non_negative).
   void finite(const std::string& field, double x, const char* unit) {
@@ -97,12 +54,12 @@ class Problems {
     for (int i = 0; i < 2; ++i) non_negative(fmt::format("{}[{}]", field, i), v[i], unit);
   }
   void throw_if_any() {
-    if (!list_.empty()) throw TrajectoryError(std::move(list_));
+    if (!list_.empty()) throw Error(std::move(list_));
   }
 
  private:
   std::string prefix_;
-  std::vector<TrajectoryProblem> list_;
+  std::vector<Problem> list_;
 };
 
 }  // namespace
@@ -318,6 +275,20 @@ Trajectory Trajectory::sampled(std::vector<double> t_s, std::vector<Vec2> q_rad,
   return tr;
 }
 
+Reference blend_from_rest(const Vec2& start, const Reference& target, double elapsed_s, double T_s) noexcept {
+  if (!(T_s > 0.0) || !(elapsed_s < T_s)) return target;
+  const double u = std::max(0.0, elapsed_s) / T_s;
+  const double sb = u * u * u * (10.0 - 15.0 * u + 6.0 * u * u);
+  const double sd = 30.0 * u * u * (1.0 - u) * (1.0 - u) / T_s;
+  const double sdd = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) / (T_s * T_s);
+  const Vec2 d = target.q - start;
+  Reference r;
+  r.q = start + sb * d;
+  r.qd = sb * target.qd + sd * d;
+  r.qdd = sb * target.qdd + 2.0 * sd * target.qd + sdd * d;
+  return r;
+}
+
 Trajectory Trajectory::with_approach(const Vec2& start_rad, double T_approach_s) const {
   Problems pr("approach.");
   pr.finite2("start_rad", start_rad, "rad");
@@ -528,6 +499,8 @@ ParseResult parse_number(std::string_view s, double* out) {
   return ParseResult::kOk;
 }
 
+constexpr std::size_t kMaxStoredProblems = 200;  // problems kept from one file (the rest counted)
+
 struct CsvRow {
   int line = 0;
   bool ok = false;
@@ -542,15 +515,14 @@ class CsvProblems {
   explicit CsvProblems(std::string file) : file_(std::move(file)) {}
   void add(int row, std::string column, std::string value, std::string issue, std::string expected) {
     ++count_;
-    if (list_.size() < kMaxStoredProblems)
-      list_.push_back({file_, row, std::move(column), std::move(value), std::move(issue), std::move(expected)});
+    if (list_.size() < kMaxStoredProblems)  // the rest are counted
+      list_.push_back({file_, std::move(column), std::move(value), std::move(expected), row, std::move(issue)});
   }
   bool empty() const { return count_ == 0; }
   [[noreturn]] void raise() {
     if (count_ > list_.size())
-      list_.push_back({file_, 0, "", "", fmt::format("{} further problem(s) not listed", count_ - list_.size()),
-                       ""});
-    throw TrajectoryError(std::move(list_));
+      list_.push_back({file_, "", "", "", 0, fmt::format("{} further problem(s) not listed", count_ - list_.size())});
+    throw Error(std::move(list_));
   }
   void throw_if_any() {
     if (!empty()) raise();
@@ -558,7 +530,7 @@ class CsvProblems {
 
  private:
   std::string file_;
-  std::vector<TrajectoryProblem> list_;
+  std::vector<Problem> list_;
   std::size_t count_ = 0;
 };
 
@@ -583,10 +555,10 @@ Trajectory Trajectory::from_csv(const std::string& path, const model::RangeOfMot
                                 const CsvOptions& options) {
   std::ifstream in(path, std::ios::binary);
   if (!in)
-    throw TrajectoryError({{path, 0, "", "", "cannot open the file", "a readable CSV file"}});
+    throw Error(Problem{path, "", "", "a readable CSV file", 0, "cannot open the file"});
   std::ostringstream text;
   text << in.rdbuf();
-  if (in.bad()) throw TrajectoryError({{path, 0, "", "", "read error", "a readable CSV file"}});
+  if (in.bad()) throw Error(Problem{path, "", "", "a readable CSV file", 0, "read error"});
   return from_csv_text(text.str(), path, rom, options);
 }
 
@@ -800,8 +772,7 @@ Trajectory Trajectory::from_csv_text(std::string_view text, std::string_view nam
 std::string to_csv_text(const Trajectory& trajectory, double rate_hz) {
   const double d = trajectory.duration_s();
   if (!(rate_hz > 0.0 && std::isfinite(rate_hz)) || !(d * rate_hz <= 1e8))
-    throw TrajectoryError({{"", 0, "rate_hz", num(rate_hz), "not a usable sample rate",
-                            "a rate > 0 Hz giving at most 1e8 samples"}});
+    throw Error(Problem{"", "rate_hz", num(rate_hz), "a rate > 0 Hz giving at most 1e8 samples", 0, "not a usable sample rate"});
   const auto n = static_cast<std::int64_t>(std::floor(d * rate_hz + 1e-9));
   std::string out = "t_s,theta_deg,phi_deg\n";
   out.reserve(out.size() + static_cast<std::size_t>(n + 1) * 40);
@@ -816,10 +787,10 @@ std::string to_csv_text(const Trajectory& trajectory, double rate_hz) {
 void write_csv(const Trajectory& trajectory, const std::string& path, double rate_hz) {
   const std::string text = to_csv_text(trajectory, rate_hz);
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  if (!out) throw TrajectoryError({{path, 0, "", "", "cannot open the file for writing", "a writable path"}});
+  if (!out) throw Error(Problem{path, "", "", "a writable path", 0, "cannot open the file for writing"});
   out << text;
   out.close();
-  if (!out) throw TrajectoryError({{path, 0, "", "", "write error", "a writable path"}});
+  if (!out) throw Error(Problem{path, "", "", "a writable path", 0, "write error"});
 }
 
 // ---------------------------------------------------------------------------------------------------------------
@@ -846,8 +817,7 @@ template <typename F>
 void sample_times(const Trajectory& tr, double dt, F&& f) {
   const double d = tr.duration_s();
   if (!(dt > 0.0 && std::isfinite(dt)) || !(d / dt <= 1e8))
-    throw TrajectoryError({{"", 0, "sample_dt_s", num(dt), "not a usable sampling step",
-                            "a step > 0 s giving at most 1e8 samples"}});
+    throw Error(Problem{"", "sample_dt_s", num(dt), "a step > 0 s giving at most 1e8 samples", 0, "not a usable sampling step"});
   const auto n = static_cast<std::int64_t>(std::floor(d / dt));
   for (std::int64_t k = 0; k <= n; ++k) {
     const double t = std::min(static_cast<double>(k) * dt, d);
@@ -861,7 +831,7 @@ void sample_times(const Trajectory& tr, double dt, F&& f) {
 TrajectoryCheck check_range_of_motion(const Trajectory& trajectory, const model::RangeOfMotion& rom,
                                       double margin_rad, double sample_dt_s) {
   if (!(margin_rad >= 0.0 && std::isfinite(margin_rad)))
-    throw TrajectoryError({{"", 0, "margin_rad", num(margin_rad), "not a usable margin", "a finite margin >= 0 rad"}});
+    throw Error(Problem{"", "margin_rad", num(margin_rad), "a finite margin >= 0 rad", 0, "not a usable margin"});
   const Vec2 lo = rom.lower() + Vec2::Constant(margin_rad);
   const Vec2 hi = rom.upper() - Vec2::Constant(margin_rad);
   const char* lo_name[2] = {"eversion", "dorsiflexion"};
@@ -930,22 +900,21 @@ TrajectoryCheck check_motion_limits(const Trajectory& trajectory, const MotionLi
 }
 
 void require_safe(const Trajectory& trajectory, const model::RangeOfMotion& rom, const TrajectoryLimits& limits) {
-  std::vector<TrajectoryProblem> problems;
+  std::vector<Problem> problems;
   const TrajectoryCheck angle = check_range_of_motion(trajectory, rom, limits.rom_margin_rad, limits.sample_dt_s);
   if (!angle.ok)
-    problems.push_back({"", 0, "trajectory", "", angle.message(),
-                        fmt::format("{} within [{}, {}] deg (range of motion minus margin {} deg)",
+    problems.push_back({"", "trajectory", "", fmt::format("{} within [{}, {}] deg (range of motion minus margin {} deg)",
                                     angle.axis == 1 ? "phi" : "theta",
                                     deg(rom.lower()[angle.axis == 1 ? 1 : 0] + limits.rom_margin_rad),
                                     deg(rom.upper()[angle.axis == 1 ? 1 : 0] - limits.rom_margin_rad),
-                                    deg(limits.rom_margin_rad))});
+                                    deg(limits.rom_margin_rad)), 0, angle.message()});
   const TrajectoryCheck motion = check_motion_limits(trajectory, limits.motion, limits.sample_dt_s);
   if (!motion.ok) {
     const char* unit = motion.quantity == "speed" ? "deg/s" : "deg/s^2";
-    problems.push_back({"", 0, "trajectory", "", motion.message(),
-                        fmt::format("|{}| <= {} {}", motion.quantity, deg(motion.limit), unit)});
+    problems.push_back({"", "trajectory", "", fmt::format("|{}| <= {} {}", motion.quantity, deg(motion.limit), unit),
+                        0, motion.message()});
   }
-  if (!problems.empty()) throw TrajectoryError(std::move(problems));
+  if (!problems.empty()) throw Error(std::move(problems));
 }
 
 }  // namespace softankle::control

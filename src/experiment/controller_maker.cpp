@@ -3,7 +3,7 @@
 
 namespace softankle::experiment {
 
-ControllerMaker default_controller_maker() {
+runtime::ControllerMaker default_controller_maker() {
   return [](const std::string& name, const std::string& controller_file,
             const sim::RunSetup& setup) -> std::unique_ptr<control::Controller> {
     const control::ControllerConfig cfg = controller_file.empty() ? control::load_named_controller_config(name)

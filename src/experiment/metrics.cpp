@@ -1,5 +1,7 @@
 #include "softankle/experiment/metrics.hpp"
 
+#include "softankle/core/types.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <Eigen/Dense>
@@ -46,47 +48,61 @@ double mean_of(std::span<const double> x) {
 }  // namespace
 
 ErrorStats error_stats(std::span<const double> e) {
+  ErrorAccumulator acc;
+  for (double x : e) acc.add(x);
+  return acc.stats();
+}
+
+void ErrorAccumulator::add(double e) noexcept {
+  const double a = std::abs(e);
+  me = std::max(me, a);
+  sum_abs += a;
+  sum_sq += e * e;
+  ++n;
+}
+
+ErrorStats ErrorAccumulator::stats() const noexcept {
   ErrorStats s;
-  if (e.empty()) return s;
-  double sum_abs = 0.0, sum_sq = 0.0;
-  for (double x : e) {
-    const double a = std::abs(x);
-    s.me = std::max(s.me, a);
-    sum_abs += a;
-    sum_sq += x * x;
-  }
-  const auto n = static_cast<double>(e.size());
-  s.ae = sum_abs / n;
-  s.rmsd = std::sqrt(sum_sq / n);
+  if (n == 0) return s;
+  const auto k = static_cast<double>(n);
+  s.me = me;
+  s.ae = sum_abs / k;
+  s.rmsd = std::sqrt(sum_sq / k);
   return s;
 }
 
-TrackingMetrics tracking_metrics(std::span<const sim::LogRow> rows, double from_s, double to_s) {
+TrackingAccumulator::TrackingAccumulator(double from_s, double to_s) noexcept : from_s_(from_s), to_s_(to_s) {}
+
+void TrackingAccumulator::add(const runtime::LogRecord& r) noexcept {
+  if (!in_window(r.t_s, from_s_, to_s_) || !runtime::controlled(r)) return;
+  for (std::size_t i = 0; i < 3; ++i) err_[i].add((r.x[i] - r.x_d[i]) * 1e3);
+  for (std::size_t j = 0; j < 2; ++j) err_[3 + j].add(rad2deg(r.q[j] - r.q_d[j]));
+}
+
+TrackingMetrics TrackingAccumulator::metrics() const noexcept {
   TrackingMetrics m;
-  m.from_s = from_s;
-  m.to_s = to_s;
-  std::array<std::vector<double>, 5> err;
-  for (const auto& r : rows) {
-    if (!in_window(r.t_s, from_s, to_s)) continue;
-    for (int i = 0; i < 3; ++i) err[static_cast<std::size_t>(i)].push_back((r.x_measured[i] - r.x_desired[i]) * 1e3);
-    for (int j = 0; j < 2; ++j) {
-      err[static_cast<std::size_t>(3 + j)].push_back(rad2deg(r.q_measured[j] - r.q_desired[j]));
-    }
-  }
-  m.samples = err[0].size();
+  m.from_s = from_s_;
+  m.to_s = to_s_;
+  m.samples = static_cast<std::size_t>(err_[0].n);
   for (std::size_t i = 0; i < 3; ++i) {
-    const ErrorStats s = error_stats(err[i]);
+    const ErrorStats s = err_[i].stats();
     m.actuator_me_mm[i] = s.me;
     m.actuator_ae_mm[i] = s.ae;
     m.actuator_rmsd_mm[i] = s.rmsd;
   }
   for (std::size_t j = 0; j < 2; ++j) {
-    const ErrorStats s = error_stats(err[3 + j]);
+    const ErrorStats s = err_[3 + j].stats();
     m.angle_me_deg[j] = s.me;
     m.angle_ae_deg[j] = s.ae;
     m.angle_rmsd_deg[j] = s.rmsd;
   }
   return m;
+}
+
+TrackingMetrics tracking_metrics(std::span<const runtime::LogRecord> rows, double from_s, double to_s) {
+  TrackingAccumulator acc(from_s, to_s);
+  for (const auto& r : rows) acc.add(r);
+  return acc.metrics();
 }
 
 double peak_to_peak(std::span<const double> x) {
@@ -95,15 +111,15 @@ double peak_to_peak(std::span<const double> x) {
   return *hi - *lo;
 }
 
-std::array<double, 2> desired_range_deg(std::span<const sim::LogRow> rows, double from_s, double to_s) {
+std::array<double, 2> desired_range_deg(std::span<const runtime::LogRecord> rows, double from_s, double to_s) {
   std::array<double, 2> lo{std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()};
   std::array<double, 2> hi{-lo[0], -lo[1]};
   bool any = false;
   for (const auto& r : rows) {
-    if (!in_window(r.t_s, from_s, to_s)) continue;
+    if (!in_window(r.t_s, from_s, to_s) || !runtime::controlled(r)) continue;
     any = true;
     for (int j = 0; j < 2; ++j) {
-      const double v = rad2deg(r.q_desired[j]);
+      const double v = rad2deg(r.q_d[static_cast<std::size_t>(j)]);
       const auto k = static_cast<std::size_t>(j);
       lo[k] = std::min(lo[k], v);
       hi[k] = std::max(hi[k], v);
@@ -273,19 +289,20 @@ double high_frequency_power(std::span<const double> x, double dt_s, double cutof
   return p / (static_cast<double>(m) * sum_w2);
 }
 
-ChatteringIndex chattering_index(std::span<const sim::LogRow> rows, double from_s, double to_s, double cutoff_hz) {
+ChatteringIndex chattering_index(std::span<const runtime::LogRecord> rows, double from_s, double to_s,
+                                 double cutoff_hz) {
   ChatteringIndex c;
   std::array<std::vector<double>, 3> u, p;
   double t_first = 0.0, t_last = 0.0;
   std::size_t count = 0;
   for (const auto& r : rows) {
-    if (!in_window(r.t_s, from_s, to_s)) continue;
+    if (!in_window(r.t_s, from_s, to_s) || !runtime::controlled(r)) continue;
     if (count == 0) t_first = r.t_s;
     t_last = r.t_s;
     ++count;
-    for (int i = 0; i < 3; ++i) {
-      u[static_cast<std::size_t>(i)].push_back(r.control.command.voltage_v[i]);
-      p[static_cast<std::size_t>(i)].push_back(pa2bar(r.control.pressure_cmd_pa[i]));
+    for (std::size_t i = 0; i < 3; ++i) {
+      u[i].push_back(r.u_ctrl[i]);
+      p[i].push_back(pa2bar(r.p_cmd[i]));
     }
   }
   if (count < 4) return c;

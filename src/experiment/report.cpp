@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "softankle/experiment/figures.hpp"
+#include "json.hpp"
 
 namespace softankle::experiment {
 
@@ -414,12 +415,18 @@ std::string runs_section(const ReproduceResult& r) {
   s += fmt::format("{} runs, each its own simulated robot (the same seed), run in parallel; the result does not "
                    "depend on the number of threads. Saturation counts are control periods with the flag raised.\n\n",
                    r.runs.size());
-  s += row({"Run", "Controller", "Log", "Stopped early", "Force saturated", "Pressure saturated", "Observer bound"});
-  s += rule(7);
+  s += row({"Run", "Controller", "Log", "Supervisor", "Clipped (rate/pressure/force)", "Force saturated",
+            "Pressure saturated", "Observer bound"});
+  s += rule(8);
   for (const auto& run : r.runs) {
-    s += row({run.name, run.controller, run.log_path.empty() ? "-" : "[" + run.log_path + "](" + run.log_path + ")",
-              run.aborted ? run.abort_reason : "no", std::to_string(run.force_saturated),
-              std::to_string(run.pressure_saturated), std::to_string(run.observer_bound)});
+    const SupervisorOutcome& sv = run.supervisor;
+    const std::string supervisor =
+        sv.stopped() ? fmt::format("**stopped the run** at {:.3f} s: {}", sv.t_s, sv.text) : "ran to the end";
+    s += row({run.name + (run.completed ? "" : " †"), run.controller,
+              run.log_path.empty() ? "-" : "[" + run.log_path + "](" + run.log_path + ")", supervisor,
+              fmt::format("{}/{}/{}", sv.clipped_cycles[0], sv.clipped_cycles[1], sv.clipped_cycles[2]),
+              std::to_string(run.force_saturated), std::to_string(run.pressure_saturated),
+              std::to_string(run.observer_bound)});
   }
   return s + "\n";
 }
@@ -712,14 +719,14 @@ std::string render_summary_json(const ReproduceResult& r) {
                         {"controller", run.controller},
                         {"subject", run.subject},
                         {"log", run.log_path},
-                        {"aborted", run.aborted},
+                        {"completed", run.completed},
+                        {"supervisor", run.supervisor},
                         {"evaluated_window_s", {run.tracking.from_s, run.tracking.to_s}},
                         {"desired_range_deg", arr(run.desired_range_deg)},
                         {"force_saturated", run.force_saturated},
                         {"pressure_saturated", run.pressure_saturated},
                         {"observer_bound", run.observer_bound},
                         {"plant_nonfinite", run.plant_nonfinite}};
-    if (run.aborted) e["abort_reason"] = run.abort_reason;
     runs.push_back(e);
   }
   j["runs"] = runs;

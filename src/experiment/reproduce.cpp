@@ -14,7 +14,11 @@
 #include <stdexcept>
 #include <thread>
 
+#include <fmt/format.h>
+
 #include "softankle/control/trajectory.hpp"
+#include "softankle/core/error.hpp"
+#include "softankle/runtime/scenario_run.hpp"
 #include "softankle/experiment/figures.hpp"
 #include "softankle/experiment/report.hpp"
 #include "softankle/model/kinematics.hpp"
@@ -53,8 +57,9 @@ std::pair<double, double> evaluated_window(Experiment e, const Protocol& p) {
   }
 }
 
-std::vector<double> column(std::span<const sim::LogRow> rows, double from_s, double to_s,
-                           const std::function<double(const sim::LogRow&)>& f) {
+// A signal of the rows in [from_s, to_s) (the rows are those before the protective stop).
+std::vector<double> column(std::span<const runtime::LogRecord> rows, double from_s, double to_s,
+                           const std::function<double(const runtime::LogRecord&)>& f) {
   std::vector<double> v;
   for (const auto& r : rows) {
     if (r.t_s >= from_s && r.t_s < to_s) v.push_back(f(r));
@@ -62,7 +67,13 @@ std::vector<double> column(std::span<const sim::LogRow> rows, double from_s, dou
   return v;
 }
 
-Series keep_series(std::span<const sim::LogRow> rows, int decimation, double period_s,
+double largest_actuator_error_mm(const runtime::LogRecord& r) {
+  double e = 0.0;
+  for (std::size_t i = 0; i < 3; ++i) e = std::max(e, std::abs(r.x[i] - r.x_d[i]));
+  return e * 1e3;
+}
+
+Series keep_series(std::span<const runtime::LogRecord> rows, int decimation, double period_s,
                    std::pair<double, double> zoom) {
   Series s;
   const auto d = static_cast<std::size_t>(std::max(1, decimation));
@@ -87,69 +98,63 @@ Series keep_series(std::span<const sim::LogRow> rows, int decimation, double per
   for (std::size_t k = 0; k < rows.size(); k += d) {
     const auto& r = rows[k];
     s.t_s.push_back(r.t_s);
-    s.external_force_n.push_back(r.external_force_n);
-    for (int i = 0; i < 3; ++i) {
-      const auto u = static_cast<std::size_t>(i);
-      s.x_desired_mm[u].push_back(r.x_desired[i] * 1e3);
-      s.x_mm[u].push_back(r.x_measured[i] * 1e3);
-      s.pressure_cmd_bar[u].push_back(pa2bar(r.control.pressure_cmd_pa[i]));
-      s.voltage_v[u].push_back(r.control.command.voltage_v[i]);
+    s.external_force_n.push_back(r.f_ext);
+    for (std::size_t u = 0; u < 3; ++u) {
+      s.x_desired_mm[u].push_back(r.x_d[u] * 1e3);
+      s.x_mm[u].push_back(r.x[u] * 1e3);
+      s.pressure_cmd_bar[u].push_back(pa2bar(r.p_cmd[u]));
+      s.voltage_v[u].push_back(r.u_ctrl[u]);
     }
-    for (int j = 0; j < 2; ++j) {
-      const auto u = static_cast<std::size_t>(j);
-      s.q_desired_deg[u].push_back(rad2deg(r.q_desired[j]));
-      s.q_deg[u].push_back(rad2deg(r.q_measured[j]));
-      s.tau_d_hat_nm[u].push_back(r.control.tau_d_hat[j]);
-      s.human_torque_nm[u].push_back(r.human_torque[j]);
-      s.external_torque_nm[u].push_back(r.external_torque[j]);
+    for (std::size_t u = 0; u < 2; ++u) {
+      s.q_desired_deg[u].push_back(rad2deg(r.q_d[u]));
+      s.q_deg[u].push_back(rad2deg(r.q[u]));
+      s.tau_d_hat_nm[u].push_back(r.tau_d_hat[u]);
+      s.human_torque_nm[u].push_back(r.tau_human[u]);
+      s.external_torque_nm[u].push_back(r.tau_ext[u]);
     }
   }
   for (const auto& r : rows) {
     if (!(r.t_s >= zoom.first && r.t_s < zoom.second)) continue;
     s.zoom_t_s.push_back(r.t_s);
-    for (int i = 0; i < 3; ++i) s.zoom_pressure_cmd_bar[static_cast<std::size_t>(i)].push_back(pa2bar(r.control.pressure_cmd_pa[i]));
+    for (std::size_t i = 0; i < 3; ++i) s.zoom_pressure_cmd_bar[i].push_back(pa2bar(r.p_cmd[i]));
   }
   return s;
 }
 
-StepResult step_result(std::span<const sim::LogRow> rows, const Protocol& p) {
+StepResult step_result(std::span<const runtime::LogRecord> rows, const Protocol& p) {
   StepResult s;
   if (rows.empty()) return s;
   const double ts = p.step_time_s;
   // Desired values before and after the step: the first row and the last one.
-  const sim::LogRow& first = rows.front();
-  const sim::LogRow& last = rows.back();
+  const runtime::LogRecord& first = rows.front();
+  const runtime::LogRecord& last = rows.back();
   double largest_mm = 0.0;
-  for (int i = 0; i < 3; ++i) largest_mm = std::max(largest_mm, std::abs(last.x_desired[i] - first.x_desired[i]) * 1e3);
-  const std::vector<double> t = column(rows, -1.0, 1e9, [](const sim::LogRow& r) { return r.t_s; });
+  for (std::size_t i = 0; i < 3; ++i) largest_mm = std::max(largest_mm, std::abs(last.x_d[i] - first.x_d[i]) * 1e3);
+  const std::vector<double> t = column(rows, -1.0, 1e9, [](const runtime::LogRecord& r) { return r.t_s; });
   StepOptions act;
   act.band_fraction = p.step_band_fraction;
   act.band_reference = largest_mm;
-  for (int i = 0; i < 3; ++i) {
-    const std::vector<double> y = column(rows, -1.0, 1e9, [i](const sim::LogRow& r) { return r.x_measured[i] * 1e3; });
-    s.actuator[static_cast<std::size_t>(i)] =
-        step_metrics(t, y, ts, first.x_desired[i] * 1e3, last.x_desired[i] * 1e3, act);
+  for (std::size_t i = 0; i < 3; ++i) {
+    const std::vector<double> y = column(rows, -1.0, 1e9, [i](const runtime::LogRecord& r) { return r.x[i] * 1e3; });
+    s.actuator[i] = step_metrics(t, y, ts, first.x_d[i] * 1e3, last.x_d[i] * 1e3, act);
   }
   s.band_mm = act.band_fraction * largest_mm;
   StepOptions ang;
   ang.band_fraction = p.step_band_fraction;
-  for (int j = 0; j < 2; ++j) {
-    const std::vector<double> y = column(rows, -1.0, 1e9, [j](const sim::LogRow& r) { return rad2deg(r.q_measured[j]); });
-    s.angle[static_cast<std::size_t>(j)] =
-        step_metrics(t, y, ts, rad2deg(first.q_desired[j]), rad2deg(last.q_desired[j]), ang);
+  for (std::size_t j = 0; j < 2; ++j) {
+    const std::vector<double> y = column(rows, -1.0, 1e9, [j](const runtime::LogRecord& r) { return rad2deg(r.q[j]); });
+    s.angle[j] = step_metrics(t, y, ts, rad2deg(first.q_d[j]), rad2deg(last.q_d[j]), ang);
   }
   return s;
 }
 
-std::vector<PhaseResult> phase_results(std::span<const sim::LogRow> rows, const Protocol& p) {
+std::vector<PhaseResult> phase_results(std::span<const runtime::LogRecord> rows, const Protocol& p) {
   std::vector<PhaseResult> out;
   const std::vector<double> onsets = phase_onsets_s(p);
   const double period = 1.0 / p.frequency_hz;
   const double end_run = disturbance_duration_s(p);
-  const std::vector<double> t = column(rows, -1.0, 1e9, [](const sim::LogRow& r) { return r.t_s; });
-  const std::vector<double> e = column(rows, -1.0, 1e9, [](const sim::LogRow& r) {
-    return (r.x_measured - r.x_desired).cwiseAbs().maxCoeff() * 1e3;
-  });
+  const std::vector<double> t = column(rows, -1.0, 1e9, [](const runtime::LogRecord& r) { return r.t_s; });
+  const std::vector<double> e = column(rows, -1.0, 1e9, largest_actuator_error_mm);
   // The undisturbed error: the largest error of the first phase without a force.
   double band = p.recovery_band_mm;
   for (std::size_t k = 0; k < p.phases.size(); ++k) {
@@ -181,7 +186,7 @@ std::string run_name(Experiment e, int subject) {
   return to_string(e);
 }
 
-RunRecord execute(const RunJob& job, const ReproduceOptions& o, const ControllerMaker& maker,
+RunRecord execute(const RunJob& job, const ReproduceOptions& o, const runtime::ControllerMaker& maker,
                   double* control_period_s) {
   const auto t0 = std::chrono::steady_clock::now();
   const Protocol& p = o.protocol;
@@ -189,7 +194,7 @@ RunRecord execute(const RunJob& job, const ReproduceOptions& o, const Controller
   SimulateRequest req;
   req.controller = job.controller;
   const SimulateOutcome out = simulate(sc, req, maker);
-  const auto& rows = out.result.rows;
+  const std::span<const runtime::LogRecord> rows = out.active_rows();
   *control_period_s = out.setup.truth.integrator.control_period_s;
 
   RunRecord rec;
@@ -197,9 +202,9 @@ RunRecord execute(const RunJob& job, const ReproduceOptions& o, const Controller
   rec.controller = job.controller;
   rec.subject = job.subject;
   rec.name = sc.name;
-  rec.aborted = out.result.aborted;
-  rec.abort_reason = out.result.abort_reason;
-  rec.plant_nonfinite = out.result.plant_nonfinite;
+  rec.completed = out.completed();
+  rec.supervisor = out.supervisor;
+  rec.plant_nonfinite = out.plant_nonfinite;
   const auto [from_s, to_s] = evaluated_window(job.experiment, p);
   rec.tracking = tracking_metrics(rows, from_s, to_s);
   rec.desired_range_deg = desired_range_deg(rows, from_s, to_s);
@@ -208,22 +213,23 @@ RunRecord execute(const RunJob& job, const ReproduceOptions& o, const Controller
   if (job.experiment == Experiment::kStep) rec.step = step_result(rows, p);
   if (job.experiment == Experiment::kDisturbance) rec.phases = phase_results(rows, p);
   if (job.subject > 0) {
-    for (int j = 0; j < 2; ++j) {
-      const auto est = column(rows, from_s, to_s, [j](const sim::LogRow& r) { return r.control.tau_d_hat[j]; });
-      const auto hum = column(rows, from_s, to_s, [j](const sim::LogRow& r) { return r.human_torque[j]; });
-      rec.observer_correlation[static_cast<std::size_t>(j)] = correlation(est, hum);
-      rec.observer_gain[static_cast<std::size_t>(j)] = regression_gain(hum, est);
+    for (std::size_t j = 0; j < 2; ++j) {
+      const auto est = column(rows, from_s, to_s, [j](const runtime::LogRecord& r) { return r.tau_d_hat[j]; });
+      const auto hum = column(rows, from_s, to_s, [j](const runtime::LogRecord& r) { return r.tau_human[j]; });
+      rec.observer_correlation[j] = correlation(est, hum);
+      rec.observer_gain[j] = regression_gain(hum, est);
     }
   }
   for (const auto& r : rows) {
-    rec.force_saturated += (r.control.flags & control::kFlagForceSaturated) != 0;
-    rec.pressure_saturated += (r.control.flags & control::kFlagPressureSaturated) != 0;
-    rec.observer_bound += (r.control.flags & control::kFlagObserverBound) != 0;
+    rec.force_saturated += (r.ctrl_flags & control::kFlagForceSaturated) != 0;
+    rec.pressure_saturated += (r.ctrl_flags & control::kFlagPressureSaturated) != 0;
+    rec.observer_bound += (r.ctrl_flags & control::kFlagObserverBound) != 0;
   }
   if (o.write_logs) {
     rec.log_path = "logs/" + rec.name + "-" + rec.controller + ".csv";
     const std::string full = (fs::path(o.out_dir) / rec.log_path).string();
-    if (!sim::write_log_csv(out.result, full)) throw std::runtime_error("cannot write " + full);
+    std::string why;
+    if (!runtime::write_records_csv(full, out.rows, &why)) throw Error(why);
   }
   const bool sine = job.experiment == Experiment::kSineNoSubject || job.experiment == Experiment::kSineSubject;
   rec.series = keep_series(rows, o.decimation, *control_period_s,
@@ -261,7 +267,7 @@ void write_text(const std::string& path, const std::string& text) {
 }
 
 SweepPoint sweep_point(const std::string& controller, double f, const ReproduceOptions& o,
-                       const ControllerMaker& maker) {
+                       const runtime::ControllerMaker& maker) {
   SweepPoint pt;
   pt.controller = controller;
   pt.frequency_hz = f;
@@ -272,25 +278,25 @@ SweepPoint sweep_point(const std::string& controller, double f, const ReproduceO
     SimulateRequest req;
     req.controller = controller;
     const SimulateOutcome out = simulate(sc, req, maker);
-    const auto& rows = out.result.rows;
+    const std::span<const runtime::LogRecord> rows = out.active_rows();
     const double from_s = p.approach_s, to_s = sine_duration_s(p);
     pt.tracking = tracking_metrics(rows, from_s, to_s);
     const std::array<double, 2> range = desired_range_deg(rows, from_s, to_s);
     pt.percent = percent_metrics(std::span<const TrackingMetrics>(&pt.tracking, 1), std::span(&range, 1));
-    const auto t = column(rows, from_s, to_s, [&](const sim::LogRow& r) { return r.t_s - p.approach_s; });
+    const auto t = column(rows, from_s, to_s, [&](const runtime::LogRecord& r) { return r.t_s - p.approach_s; });
     for (int j = 0; j < 2; ++j) {
-      const auto qd = column(rows, from_s, to_s, [j](const sim::LogRow& r) { return r.q_desired[j]; });
-      const auto q = column(rows, from_s, to_s, [j](const sim::LogRow& r) { return r.q_measured[j]; });
-      const SineFit fd = fit_sine(t, qd, f), fq = fit_sine(t, q, f);
       const auto u = static_cast<std::size_t>(j);
+      const auto qd = column(rows, from_s, to_s, [u](const runtime::LogRecord& r) { return r.q_d[u]; });
+      const auto q = column(rows, from_s, to_s, [u](const runtime::LogRecord& r) { return r.q[u]; });
+      const SineFit fd = fit_sine(t, qd, f), fq = fit_sine(t, q, f);
       pt.amplitude_ratio[u] = fd.amplitude > 0.0 ? fq.amplitude / fd.amplitude : 0.0;
       double lag = rad2deg(fd.phase_rad - fq.phase_rad);
       while (lag > 180.0) lag -= 360.0;
       while (lag <= -180.0) lag += 360.0;
       pt.phase_lag_deg[u] = lag;
     }
-    pt.ok = !out.result.aborted;
-    if (out.result.aborted) pt.error = out.result.abort_reason;
+    pt.ok = out.completed();
+    if (!pt.ok) pt.error = "the supervisor stopped the run: " + out.supervisor.text;
   } catch (const std::exception& e) {
     pt.ok = false;
     pt.error = e.what();
@@ -389,7 +395,7 @@ std::vector<sim::ResistanceWindow> disturbance_windows(const Protocol& p) {
   sim::Scenario sc = base_scenario(p);
   sc.duration_s = disturbance_duration_s(p);
   sc.trajectory = sine_spec(p, "disturbance-sine");
-  const control::Trajectory tr = make_trajectory(sc, model::RangeOfMotion{});
+  const control::Trajectory tr = runtime::make_trajectory(sc, model::RangeOfMotion{});
   const std::vector<double> onsets = phase_onsets_s(p);
   auto toe_z = [&](double t) { return (model::rotation(tr.evaluate(t).q) * p.toe_point_m)[2]; };
   std::vector<sim::ResistanceWindow> w;
@@ -576,7 +582,7 @@ void parallel_for(std::size_t n, unsigned jobs, const std::function<void(std::si
   if (error) std::rethrow_exception(error);
 }
 
-SweepResult sweep_frequency(const ReproduceOptions& o, const ControllerMaker& maker,
+SweepResult sweep_frequency(const ReproduceOptions& o, const runtime::ControllerMaker& maker,
                             const ReproduceProgress& progress) {
   validate(o);
   SweepResult res;
@@ -611,7 +617,7 @@ SweepResult sweep_frequency(const ReproduceOptions& o, const ControllerMaker& ma
     double bd = 0.0;
     for (const auto& pt : res.points) {
       if (pt.controller != c) continue;
-      const bool refused = !pt.ok && pt.error.find("the platform left") == std::string::npos;
+      const bool refused = !pt.ok && pt.error.find("the supervisor stopped") == std::string::npos;
       if (refused) continue;
       if (!pt.ok || pt.percent.me_pct > o.breakdown_me_pct) {
         bd = pt.frequency_hz;
@@ -623,7 +629,7 @@ SweepResult sweep_frequency(const ReproduceOptions& o, const ControllerMaker& ma
   return res;
 }
 
-ReproduceResult reproduce(const ReproduceOptions& options, const ControllerMaker& maker,
+ReproduceResult reproduce(const ReproduceOptions& options, const runtime::ControllerMaker& maker,
                           const ReproduceProgress& progress) {
   validate(options);
   const auto t0 = std::chrono::steady_clock::now();
@@ -667,7 +673,11 @@ ReproduceResult reproduce(const ReproduceOptions& options, const ControllerMaker
   });
   if (!periods.empty()) res.control_period_s = periods.front();
   for (const auto& r : res.runs) {
-    if (r.aborted) res.warnings.push_back(r.name + " with " + r.controller + " stopped early: " + r.abort_reason);
+    if (!r.completed) {
+      res.warnings.push_back(r.name + " with " + r.controller + ": the supervisor stopped the run at " +
+                             fmt::format("{:.3f} s ({})", r.supervisor.t_s, r.supervisor.text) +
+                             "; its figures are of the run up to there (marked †)");
+    }
   }
   res.runs_wall_s = seconds_since(t0);
 

@@ -1,117 +1,117 @@
 #include "softankle/experiment/simulate.hpp"
 
 #include <filesystem>
-#include <fstream>
-#include <nlohmann/json.hpp>
-#include <stdexcept>
 
 #include "softankle/config/loader.hpp"
 #include "softankle/control/smc.hpp"
-#include "softankle/model/kinematics.hpp"
+#include "softankle/core/error.hpp"
+#include "softankle/experiment/output.hpp"
+#include "softankle/runtime/sim_backend.hpp"
+#include "json.hpp"
 
 namespace softankle::experiment {
 
 namespace {
-Vec2 deg(const Vec2& v) { return v * (kPi / 180.0); }
-
 nlohmann::json vec_json(const Vec2& v) { return {v[0], v[1]}; }
 nlohmann::json vec_json(const Vec3& v) { return {v[0], v[1], v[2]}; }
+
+std::string text_of(const std::array<char, 64>& a) {
+  std::size_t n = 0;
+  while (n < a.size() && a[n] != '\0') ++n;
+  return std::string(a.data(), n);
+}
 }  // namespace
 
-control::Trajectory make_trajectory(const sim::Scenario& sc, const model::RangeOfMotion& rom) {
-  using control::Trajectory;
-  const sim::TrajectorySpec& t = *sc.trajectory;
-  const double window = std::max(1e-3, sc.duration_s - t.approach_s);
-  Trajectory tr;
-  if (t.kind == "hold") {
-    tr = Trajectory::hold({deg(t.start_deg), window});
-  } else if (t.kind == "step") {
-    tr = Trajectory::step({deg(t.start_deg), deg(t.target_deg), t.step_time_s, window});
-  } else if (t.kind == "sine") {
-    control::SineParams p;
-    p.amplitude_rad = deg(t.amplitude_deg);
-    p.frequency_hz = Vec2::Constant(t.frequency_hz);
-    p.phase_rad = deg(t.phase_deg);
-    p.offset_rad = deg(t.offset_deg);
-    p.duration_s = window;
-    tr = Trajectory::sine(p);
-  } else if (t.kind == "disturbance-sine") {
-    tr = Trajectory::disturbance_sine({deg2rad(t.amplitude_deg[1]), t.frequency_hz, window});
-  } else if (t.kind == "dorsiflexion" || t.kind == "inversion") {
-    control::AxisExerciseParams p;
-    const int axis = t.kind == "dorsiflexion" ? 1 : 0;
-    p.centre_rad = deg2rad(t.offset_deg[axis]);
-    p.amplitude_rad = deg2rad(t.amplitude_deg[axis]);
-    p.frequency_hz = t.frequency_hz;
-    p.other_axis_rad = deg2rad(t.offset_deg[1 - axis]);
-    p.duration_s = window;
-    tr = axis == 1 ? Trajectory::dorsi_plantarflexion(p) : Trajectory::inversion_eversion(p);
-  } else if (t.kind == "circumduction") {
-    control::CircumductionParams p;
-    p.centre_rad = deg(t.offset_deg);
-    p.radius_rad = deg(t.amplitude_deg);
-    p.frequency_hz = t.frequency_hz;
-    p.duration_s = window;
-    tr = Trajectory::circumduction(p);
-  } else if (t.kind == "csv") {
-    tr = Trajectory::from_csv(t.csv_file, rom);
-  } else {
-    throw std::invalid_argument("unknown trajectory kind '" + t.kind + "'");
+SupervisorOutcome supervisor_outcome(const runtime::LoopStats& stats) {
+  SupervisorOutcome o;
+  const runtime::FaultEvent& f = stats.first_fault;
+  if (f.any()) {
+    o.state = stats.faults > 0 ? "vented" : "ramp-down";
+    o.rule = f.rule != runtime::FaultCode::kNone ? runtime::to_string(f.rule) : "hardware";
+    o.text = text_of(f.text);
+    o.t_s = f.detect_t_s;
+    o.vented_t_s = f.vented_t_s;
   }
-  if (t.approach_s > 0.0) tr = tr.with_approach(sc.initial_pose_rad, t.approach_s);
-  control::require_safe(tr, rom);
-  return tr;
+  if (stats.stop_fault.any()) o.during_stop = text_of(stats.stop_fault.text);
+  o.clipped_cycles = stats.clipped_cycles;
+  o.held_cycles = stats.held_cycles;
+  return o;
 }
 
-SimulateOutcome simulate(const SimulateRequest& req, const ControllerMaker& maker,
-                         const std::function<void(double)>& progress) {
-  return simulate(sim::load_scenario(req.scenario_path), req, maker, progress);
+void to_json(nlohmann::json& j, const SupervisorOutcome& s) {
+  j = {{"state", s.state},
+       {"rule", s.rule},
+       {"text", s.text},
+       {"t_s", optional_time(s.t_s)},
+       {"vented_t_s", optional_time(s.vented_t_s)},
+       {"during_stop", s.during_stop.empty() ? nlohmann::json(nullptr) : nlohmann::json(s.during_stop)},
+       {"clipped_cycles",
+        {{"rate", s.clipped_cycles[0]}, {"pressure", s.clipped_cycles[1]}, {"force", s.clipped_cycles[2]}}},
+       {"held_cycles", s.held_cycles}};
 }
 
-SimulateOutcome simulate(const sim::Scenario& scenario_in, const SimulateRequest& req, const ControllerMaker& maker,
+void to_json(nlohmann::json& j, const TrackingMetrics& m) {
+  j = {{"actuator_me_mm", m.actuator_me_mm},   {"actuator_ae_mm", m.actuator_ae_mm},
+       {"actuator_rmsd_mm", m.actuator_rmsd_mm}, {"angle_me_deg", m.angle_me_deg},
+       {"angle_ae_deg", m.angle_ae_deg},       {"angle_rmsd_deg", m.angle_rmsd_deg},
+       {"samples", m.samples}};
+}
+
+SimulateOutcome simulate(const SimulateRequest& req, const runtime::ControllerMaker& maker,
                          const std::function<void(double)>& progress) {
+  return simulate(config::load_scenario(req.scenario_path), req, maker, progress);
+}
+
+SimulateOutcome simulate(const sim::Scenario& scenario_in, const SimulateRequest& req,
+                         const runtime::ControllerMaker& maker, const std::function<void(double)>& progress) {
   sim::Scenario scenario = scenario_in;
   if (req.has_seed_override) scenario.seed = req.seed_override;
   SimulateOutcome out;
-  out.setup = sim::prepare_run(scenario);
-  const std::string controller_name = !req.controller.empty() ? req.controller : scenario.controller;
-  std::unique_ptr<control::Controller> controller;
-  std::optional<control::Trajectory> trajectory;
-  if (scenario.trajectory) {
-    if (controller_name.empty()) {
-      throw config::ConfigError({{scenario.file, "controller", "",
-                                  "a controller for this closed-loop scenario: give --controller NAME or a "
-                                  "'controller:' key"}});
-    }
-    const model::RangeOfMotion rom = out.setup.subject ? out.setup.subject->rom : model::RangeOfMotion{};
-    trajectory = make_trajectory(scenario, rom);
-    controller = maker(controller_name, req.controller_file, out.setup);
-  } else if (!req.controller.empty()) {
-    throw config::ConfigError({{scenario.file, "trajectory", "",
-                                "a 'trajectory' section: --controller needs a closed-loop scenario (this one is "
-                                "open loop)"}});
+  out.setup = config::prepare_run(scenario);
+  runtime::RunPlan plan = runtime::plan_run(out.setup, req.controller, req.controller_file, maker);
+  if (!req.out_dir.empty()) prepare_output_dir(req.out_dir, {"log.csv", "summary.json"}, req.overwrite);
+  out.controller = plan.controller_name;
+  if (plan.trajectory) out.trajectory = plan.trajectory->describe();
+  if (const auto* smc = dynamic_cast<const control::SmcController*>(plan.controller.get())) {
+    out.adaptive_law = control::to_string(smc->adaptive_law());
   }
-  sim::ReferenceFn ref;
-  if (trajectory) {
-    const control::Trajectory* tp = &*trajectory;
-    ref = [tp](double t) { return tp->evaluate(t); };
-  }
-  out.result = sim::run(out.setup, controller.get(), ref, progress);
-  if (controller) {
-    out.metrics = tracking_metrics(out.result.rows, out.result.evaluate_from_s, out.result.evaluate_to_s);
-  }
+
+  // The one loop on simulated time, the simulated robot behind the hardware interface.
+  runtime::SimulatedClock clock;
+  runtime::SimBackend robot(out.setup, clock);
+  const double from_s = scenario.evaluate_from_s, to_s = scenario.duration_s;
+  runtime::MemorySink memory(req.keep_records ? runtime::record_capacity(plan) : 0);
+  TrackingMetricsSink metrics(from_s, to_s);
+  runtime::TeeSink sink(req.keep_records ? static_cast<runtime::RecordSink*>(&memory) : nullptr, &metrics);
+  runtime::Loop loop(plan.loop, clock, robot, *plan.controller, plan.supervisor, plan.trajectory_ptr(),
+                     req.keep_records ? static_cast<runtime::RecordSink*>(&sink) : &metrics);
+  runtime::ProgressScript script(scenario.duration_s, progress);
+  if (progress) loop.set_script(&script);
+  std::string err;
+  if (!loop.prepare(&err)) throw Error(err);
+  out.reason = loop.run();
+  robot.shutdown();
+  if (progress) progress(1.0);
+  out.stats = loop.stats();
+  out.health = robot.health();
+  out.supervisor = supervisor_outcome(out.stats);
+  out.plant_nonfinite = robot.plant().state().health_nonfinite;
+  out.rows = memory.take_rows();
+  const bool closed_loop = plan.trajectory.has_value();
+  if (closed_loop) out.metrics = metrics.metrics();
 
   nlohmann::json j;
   j["scenario"] = scenario.name;
   j["scenario_file"] = scenario.file;
-  j["controller"] = controller ? controller_name : "open-loop";
+  j["controller"] = out.controller;
   j["seed"] = scenario.seed;
   j["duration_s"] = scenario.duration_s;
-  j["control_period_s"] = out.setup.truth.integrator.control_period_s;
-  j["rows"] = out.result.rows.size();
-  j["aborted"] = out.result.aborted;
-  if (out.result.aborted) j["abort_reason"] = out.result.abort_reason;
-  j["plant_nonfinite_events"] = out.result.plant_nonfinite;
+  j["control_period_s"] = plan.loop.period_s;
+  j["cycles"] = out.stats.cycles;
+  j["completed"] = out.completed();
+  j["stop_reason"] = runtime::to_string(out.reason);
+  j["supervisor"] = out.supervisor;
+  j["plant_nonfinite_events"] = out.plant_nonfinite;
   j["robot_file"] = out.setup.robot_file;
   j["truth_file"] = out.setup.truth_file;
   j["truth"] = {{"mass_scale", out.setup.offsets.mass_scale},
@@ -134,53 +134,47 @@ SimulateOutcome simulate(const sim::Scenario& scenario_in, const SimulateRequest
   } else {
     j["subject"] = nullptr;
   }
-  if (trajectory) j["trajectory"] = trajectory->describe();
-  if (const auto* smc = dynamic_cast<const control::SmcController*>(controller.get())) {
-    j["adaptive_law"] = control::to_string(smc->adaptive_law());
-  }
-  if (controller) {
+  if (closed_loop) j["trajectory"] = out.trajectory;
+  if (!out.adaptive_law.empty()) j["adaptive_law"] = out.adaptive_law;
+  const auto active = out.active_rows();
+  if (closed_loop) {
     const auto& m = out.metrics;
     j["evaluated_window_s"] = {m.from_s, m.to_s};
-    j["metrics"] = {{"actuator_me_mm", m.actuator_me_mm},   {"actuator_ae_mm", m.actuator_ae_mm},
-                    {"actuator_rmsd_mm", m.actuator_rmsd_mm}, {"angle_me_deg", m.angle_me_deg},
-                    {"angle_ae_deg", m.angle_ae_deg},       {"angle_rmsd_deg", m.angle_rmsd_deg}};
-    std::uint32_t any = 0;
-    std::size_t force_sat = 0, press_sat = 0, obs_bound = 0;
-    for (const auto& r : out.result.rows) {
-      any |= r.control.flags;
-      force_sat += (r.control.flags & control::kFlagForceSaturated) != 0;
-      press_sat += (r.control.flags & control::kFlagPressureSaturated) != 0;
-      obs_bound += (r.control.flags & control::kFlagObserverBound) != 0;
+    j["metrics"] = m;
+    if (req.keep_records) {
+      std::size_t force_sat = 0, press_sat = 0, obs_bound = 0;
+      for (const auto& r : active) {
+        force_sat += (r.ctrl_flags & control::kFlagForceSaturated) != 0;
+        press_sat += (r.ctrl_flags & control::kFlagPressureSaturated) != 0;
+        obs_bound += (r.ctrl_flags & control::kFlagObserverBound) != 0;
+      }
+      j["flag_counts"] = {{"force_saturated", force_sat}, {"pressure_saturated", press_sat},
+                          {"observer_bound", obs_bound}};
     }
-    j["flag_counts"] = {{"force_saturated", force_sat}, {"pressure_saturated", press_sat},
-                        {"observer_bound", obs_bound}};
-  } else {
+  } else if (!active.empty()) {
     // Open loop: where the platform went.
     Vec2 lo = Vec2::Constant(1e9), hi = Vec2::Constant(-1e9);
-    for (const auto& r : out.result.rows) {
-      lo = lo.cwiseMin(r.q_true);
-      hi = hi.cwiseMax(r.q_true);
+    for (const auto& r : active) {
+      const Vec2 q(r.q_true[0], r.q_true[1]);
+      lo = lo.cwiseMin(q);
+      hi = hi.cwiseMax(q);
     }
-    if (!out.result.rows.empty()) {
-      const auto& last = out.result.rows.back();
-      j["final_angles_deg"] = vec_json(Vec2(rad2deg(last.q_true[0]), rad2deg(last.q_true[1])));
-      j["final_pressures_bar"] = vec_json(Vec3(last.pressure_pa * 1e-5));
-      j["angle_range_deg"] = {{"theta", {rad2deg(lo[0]), rad2deg(hi[0])}}, {"phi", {rad2deg(lo[1]), rad2deg(hi[1])}}};
-    }
+    const auto& last = active.back();
+    j["final_angles_deg"] = {rad2deg(last.q_true[0]), rad2deg(last.q_true[1])};
+    j["final_pressures_bar"] = {pa2bar(last.p_true[0]), pa2bar(last.p_true[1]), pa2bar(last.p_true[2])};
+    j["angle_range_deg"] = {{"theta", {rad2deg(lo[0]), rad2deg(hi[0])}}, {"phi", {rad2deg(lo[1]), rad2deg(hi[1])}}};
   }
   out.summary_json = j.dump(2);
 
   if (!req.out_dir.empty()) {
     namespace fs = std::filesystem;
-    std::error_code ec;
-    fs::create_directories(req.out_dir, ec);
-    if (ec) throw std::runtime_error("cannot create output directory " + req.out_dir + ": " + ec.message());
     out.log_path = (fs::path(req.out_dir) / "log.csv").string();
     out.summary_path = (fs::path(req.out_dir) / "summary.json").string();
-    if (!sim::write_log_csv(out.result, out.log_path)) throw std::runtime_error("cannot write " + out.log_path);
-    std::ofstream s(out.summary_path);
-    s << out.summary_json << "\n";
-    if (!s) throw std::runtime_error("cannot write " + out.summary_path);
+    if (req.keep_records) {
+      std::string why;
+      if (!runtime::write_records_csv(out.log_path, out.rows, &why)) throw Error(why);
+    }
+    write_file(out.summary_path, out.summary_json + "\n");
   }
   return out;
 }

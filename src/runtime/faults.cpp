@@ -12,7 +12,12 @@
 
 #include "softankle/control/smc.hpp"
 #include "softankle/control/trajectory.hpp"
+#include "softankle/core/error.hpp"
 #include "softankle/model/kinematics.hpp"
+#include "softankle/runtime/fault_injector.hpp"
+#include "softankle/runtime/loop.hpp"
+#include "softankle/runtime/loop_clock.hpp"
+#include "softankle/runtime/sim_backend.hpp"
 
 namespace softankle::runtime {
 
@@ -28,8 +33,7 @@ const char* to_string(Expectation e) noexcept {
 namespace {
 
 constexpr double kPeriod = 1e-3;       // control period of the loop [s]
-constexpr double kPlantPeriod = 0.5e-3; // plant step: half a control period, so that 1.5x overruns exist [s]
-constexpr double kApproach = 2.0;      // minimum-jerk approach to the sine [s]
+constexpr double kApproach = 2.0;      // minimum-jerk approach to the sine, and the re-approach after an acknowledge [s]
 
 // ---- the controller -----------------------------------------------------------------------------------------------
 // ABS-SMC (control/smc.hpp) with a configuration of its own, every field set here so that the matrix does not move
@@ -127,6 +131,150 @@ SupervisorConfig matrix_supervisor_config(const model::RobotParams& nominal, con
   return c;
 }
 
+// ---- the matrix's controller faults: a decorator on the controller ----------------------------------------------
+
+namespace {
+
+class FaultyController final : public control::Controller {
+ public:
+  FaultyController(control::Controller& inner, const FaultScenario& sc) : inner_(inner), sc_(sc) {}
+  const char* name() const noexcept override { return inner_.name(); }
+  void reset(const Measurements& first) noexcept override { inner_.reset(first); }
+  Status step(const Measurements& meas, const control::Reference& ref, double dt,
+              control::ControlOutput* out) noexcept override {
+    const double since = meas.t_s - sc_.onset_s;
+    const bool after = since >= -1e-9;
+    control::Reference r = ref;
+    if (after && sc_.controller == ControllerFault::kWrongTarget) {
+      r.q[0] += sc_.target_rate_rad_s * since;
+      r.qd[0] += sc_.target_rate_rad_s;
+    }
+    const Status st = inner_.step(meas, r, dt, out);
+    ++steps_;
+    if (!after) return st;
+    switch (sc_.controller) {
+      case ControllerFault::kNone: break;
+      case ControllerFault::kNaN: out->command.voltage_v[0] = std::numeric_limits<double>::quiet_NaN(); break;
+      case ControllerFault::kRunaway: out->command.voltage_v[0] = 5.0; break;
+      case ControllerFault::kChatter: out->command.voltage_v.setConstant(steps_ % 2 == 0 ? 5.0 : 0.0); break;
+      case ControllerFault::kCreep: out->command.voltage_v[1] += sc_.creep_v_per_s * since; break;
+      case ControllerFault::kWrongTarget: break;  // its reference was shifted above
+    }
+    return st;
+  }
+
+ private:
+  control::Controller& inner_;
+  const FaultScenario& sc_;
+  std::uint64_t steps_ = 0;
+};
+
+// The operator of the scenario: presses the e-stop, acknowledges on cue (and re-activates when that succeeds).
+class MatrixScript final : public LoopScript {
+ public:
+  explicit MatrixScript(const FaultScenario& sc) : sc_(sc) {}
+  void on_cycle(double t, Loop& loop) noexcept override {
+    const double since = t - sc_.onset_s;
+    loop.set_estop(since >= -1e-9 && since < sc_.estop_duration_s - 1e-9);
+    const LoopStats& st = loop.stats();
+    if (waiting_) {  // the answer to the last request
+      const bool got = st.acknowledged > acked_before_;
+      const std::size_t k = next_ - 1;
+      const bool want = k < sc_.acknowledge_expect.size() ? sc_.acknowledge_expect[k] : true;
+      if (got != want && ok) {
+        ok = false;
+        why = "acknowledge at t = " + std::to_string(sc_.acknowledge_at_s[k]) + " s returned " +
+              (got ? "true" : "false");
+      }
+      waiting_ = false;
+    }
+    if (next_ < sc_.acknowledge_at_s.size() && t >= sc_.acknowledge_at_s[next_] - 1e-9) {
+      acked_before_ = st.acknowledged;
+      loop.request_acknowledge();
+      loop.request_activate();
+      waiting_ = true;
+      ++next_;
+    }
+  }
+  std::size_t done() const noexcept { return next_; }
+  bool ok = true;
+  std::string why;
+
+ private:
+  const FaultScenario& sc_;
+  std::size_t next_ = 0;
+  bool waiting_ = false;
+  std::uint64_t acked_before_ = 0;
+};
+
+// What the verdict needs, from each record (the truth of the simulated robot) and the supervisor.
+class MatrixSink final : public RecordSink {
+ public:
+  MatrixSink(const FaultScenario& sc, const Vec2& rom_lo, const Vec2& rom_hi, const Vec2& lim_lo, const Vec2& lim_hi)
+      : sc_(sc), rom_lo_(rom_lo), rom_hi_(rom_hi), lim_lo_(lim_lo), lim_hi_(lim_hi) {}
+  void attach(const Loop* loop) noexcept { loop_ = loop; }
+  void record(const LogRecord& r) noexcept override {
+    if ((r.loop_flags & kLoopFlagStopping) != 0) {  // the run's end: what stands now is the verdict's
+      if (!stopped_) {
+        stopped_ = true;
+        for (int i = 1; i < kFaultCodeCount; ++i) {
+          peak_ratio[static_cast<std::size_t>(i)] = loop_->supervisor().peak_ratio(static_cast<FaultCode>(i));
+        }
+      }
+      return;
+    }
+    last = r;
+    // Cycles are counted from the onset's (the cycle on time at it: before the onset no cycle stalls).
+    const long onset_cycle = static_cast<long>(std::ceil(sc_.onset_s / kPeriod - 1e-9));
+    const bool after = r.t_s >= sc_.onset_s - 1e-9;
+    if ((r.loop_flags & kLoopFlagFaultDetected) != 0 && !detected) {
+      detected = true;
+      const SupervisorReport& rep = loop_->supervisor().last_report();
+      fault = rep.fault != FaultCode::kNone ? to_string(rep.fault) : "hardware";
+      signal = rep.signal != nullptr ? rep.signal : "";
+      detect_cycles = static_cast<long>(r.cycle) - onset_cycle + 1;
+    }
+    if (!after) return;
+    const Vec2 q(r.q_true[0], r.q_true[1]);
+    peak_exc = std::max(peak_exc, excursion_beyond(q, rom_lo_, rom_hi_));
+    peak_lim = std::max(peak_lim, excursion_beyond(q, lim_lo_, lim_hi_));
+    peak_tq = std::max({peak_tq, std::abs(r.tau_human[0]), std::abs(r.tau_human[1])});
+    if (r.safety_state == static_cast<std::uint8_t>(SafetyState::kOk)) {
+      max_err = std::max({max_err, std::abs(r.q_true[0] - r.q_d[0]), std::abs(r.q_true[1] - r.q_d[1])});
+    }
+  }
+
+  LogRecord last{};
+  bool detected = false;
+  std::string fault = "none", signal;
+  long detect_cycles = -1;
+  double peak_exc = 0.0, peak_lim = 0.0, peak_tq = 0.0, max_err = 0.0;
+  std::array<double, kFaultCodeCount> peak_ratio{};
+  bool stopped_ = false;
+
+ private:
+  const FaultScenario& sc_;
+  const Loop* loop_ = nullptr;
+  Vec2 rom_lo_, rom_hi_, lim_lo_, lim_hi_;
+};
+
+// The actuator fault of a scenario as the simulated robot's events at the onset.
+std::vector<sim::ActuatorFaultEvent> actuator_events(const FaultScenario& sc) {
+  std::vector<sim::ActuatorFaultEvent> ev;
+  if (!sc.actuator_fault) return ev;
+  using K = sim::ActuatorFaultEvent::Kind;
+  if (sc.actuator.supply_scale != 1.0) ev.push_back({K::kSupplyLoss, sc.onset_s, 0, sc.actuator.supply_scale});
+  for (int i = 0; i < 3; ++i) {
+    const auto u = static_cast<std::size_t>(i);
+    if (sc.actuator.leak_per_s[u] != 0.0) ev.push_back({K::kLeak, sc.onset_s, i, sc.actuator.leak_per_s[u]});
+    if (sc.actuator.burst[u]) ev.push_back({K::kBurst, sc.onset_s, i, 0.0});
+    if (sc.actuator.valve_stuck[u]) ev.push_back({K::kValveStuck, sc.onset_s, i, 0.0});
+  }
+  return ev;
+}
+
+}  // namespace
+
 // ---- one scenario -------------------------------------------------------------------------------------------------
 
 FaultCaseResult run_fault_scenario(const FaultScenario& sc, const FaultMatrixOptions& opt) {
@@ -139,34 +287,33 @@ FaultCaseResult run_fault_scenario(const FaultScenario& sc, const FaultMatrixOpt
   res.tolerance_deg = sc.tolerance_deg;
   res.detect_bound_cycles = std::lround(sc.detect_bound_s / kPeriod);
 
-  // Robots: the controller gets the nominal one, the plant the true one (stepped at half the control period).
+  // The run: the controller gets the nominal robot, the simulated robot the true one.
+  sim::RunSetup setup;
   const model::RobotParams base{};
-  model::RobotParams nominal = sim::make_nominal_robot(base);
-  nominal.integrator.control_period_s = kPeriod;
-  model::RobotParams truth = sim::make_true_robot(base, model::TruthOffsets{}, opt.seed);
-  truth.integrator.control_period_s = kPlantPeriod;
-  truth.integrator.substeps = 1;
-
+  setup.nominal = sim::make_nominal_robot(base);
+  setup.nominal.integrator.control_period_s = kPeriod;
+  setup.truth = sim::make_true_robot(base, model::TruthOffsets{}, opt.seed);
+  setup.truth.integrator.control_period_s = kPeriod;
   const int sid = sc.subject_id >= 0 ? sc.subject_id : opt.subject_id;
-  std::optional<model::Subject> subject;
   if (sid > 0) {
     const auto subjects = model::paper_subjects();
     if (sid > static_cast<int>(subjects.size())) throw std::invalid_argument("no paper subject " + std::to_string(sid));
     model::Subject s = subjects[static_cast<std::size_t>(sid - 1)];
     s.impedance = model::draw_impedance(model::ImpedanceRanges{}, s, opt.seed);
     if (sc.subject_torque) s.torque = *sc.subject_torque;
-    subject = s;
+    setup.subject = s;
   }
-  const model::RangeOfMotion rom = subject ? subject->rom : model::RangeOfMotion{};
-
-  sim::PlantConfig pc;
-  pc.robot = truth;
-  pc.subject = subject;
-  pc.seed = opt.seed;
-  pc.sensor_noise = opt.sensor_noise;
-  sim::Plant plant(pc);
-  plant.reset(Vec2::Zero(), 60.0);
-  for (const auto& f : sc.sensor_faults) plant.mutable_state().sensors.add_fault(f);
+  sim::Scenario& scen = setup.scenario;
+  scen.name = sc.name;
+  scen.seed = opt.seed;
+  scen.sensor_noise = opt.sensor_noise;
+  scen.duration_s = sc.end_s;
+  scen.initial_pose_rad = Vec2::Zero();
+  scen.pretension_n = 60.0;
+  scen.sensor_faults = sc.sensor_faults;
+  scen.actuator_faults = actuator_events(sc);
+  if (setup.subject) scen.subject_torque = setup.subject->torque;
+  const model::RangeOfMotion rom = setup.subject ? setup.subject->rom : model::RangeOfMotion{};
 
   // Reference: the paper's sine, or an unsafe file that the loader must reject and that is then fed anyway.
   control::Trajectory traj = paper_sine(sc.end_s);
@@ -180,150 +327,59 @@ FaultCaseResult run_fault_scenario(const FaultScenario& sc, const FaultMatrixOpt
     loader_rejected = false;
     try {
       (void)control::Trajectory::from_csv_text(csv, sc.name + ".csv", rom);
-    } catch (const control::TrajectoryError&) {
+    } catch (const softankle::Error&) {
       loader_rejected = true;
     }
     traj = raw;
   }
 
-  control::SmcController controller(control::SmcVariant::kAbsSmc, matrix_controller_config(), nominal);
-  Supervisor sup(matrix_supervisor_config(nominal, subject ? &*subject : nullptr));
-
-  // Frames: a short history of what the robot measured at each loop period (for late and out-of-order frames).
-  constexpr std::size_t kFrames = 256;
-  std::array<Measurements, kFrames> frames{};
-  Measurements seen;
-  plant.measure(&seen);
-  frames[0] = seen;
-  controller.reset(seen);
-  sup.reset(seen);
-
+  // The one loop on simulated time: the simulated robot behind the link's fault injector.
+  SimulatedClock clock;
+  LinkFaults link;
+  link.onset_s = sc.onset_s;
+  link.lost_frames = sc.lost_cycles;
+  link.late_frames = sc.late_cycles;
+  link.late_window_s = sc.late_window_s;
+  link.reorder_window_s = sc.reorder_window_s;
+  link.corrupt_frames = sc.corrupt_frames;
+  link.stall_factor = sc.overrun_factor;
+  link.stall_window_s = sc.overrun_window_s;
+  FaultInjector hw(std::make_unique<SimBackend>(setup, clock), clock, kPeriod, link);
+  control::SmcController smc(control::SmcVariant::kAbsSmc, matrix_controller_config(), setup.nominal);
+  FaultyController controller(smc, sc);
+  const SupervisorConfig sup_cfg = matrix_supervisor_config(setup.nominal, setup.subject ? &*setup.subject : nullptr);
+  LoopConfig lc;
+  lc.period_s = kPeriod;
+  lc.duration_s = sc.end_s;
+  lc.after_fault_s = -1.0;  // the run goes on (vented) to its end, so that what happens after a fault is seen
+  lc.reapproach_s = kApproach;
+  lc.geometry = setup.nominal.geometry;
   const Vec2 rom_lo = rom.lower(), rom_hi = rom.upper();
-  const Vec2 lim_lo = rom_lo + Vec2::Constant(sup.config().angle_margin_rad);
-  const Vec2 lim_hi = rom_hi - Vec2::Constant(sup.config().angle_margin_rad);
-  const auto n_cycles = static_cast<long>(std::llround(sc.end_s / kPeriod));
-  const long onset_cycle = static_cast<long>(std::ceil(sc.onset_s / kPeriod - 1e-9));
-  double t = 0.0, dt = kPeriod;
-  int lost_run = 0;
-  std::size_t next_ack = 0;
-  bool reapproach = false;
-  double t_ack = 0.0;
-  Vec2 q_ack = Vec2::Zero();
-  bool ack_ok = true;
-  std::string ack_why;
-  control::ControlOutput ctrl;
-  SupervisorReport rep;
-  double peak_exc = 0.0, peak_lim = 0.0, peak_tq = 0.0, max_err = 0.0;
+  const Vec2 margin = Vec2::Constant(sup_cfg.angle_margin_rad);
+  MatrixSink sink(sc, rom_lo, rom_hi, rom_lo + margin, rom_hi - margin);
+  Loop loop(lc, clock, hw, controller, sup_cfg, &traj, &sink);
+  sink.attach(&loop);
+  MatrixScript script(sc);
+  loop.set_script(&script);
+  std::string err;
+  if (!loop.prepare(&err)) throw std::runtime_error("fault matrix: " + err);
+  loop.run();
 
-  for (long k = 0; k < n_cycles; ++k) {
-    const bool after = k >= onset_cycle;
-    const double since = t - sc.onset_s;
-    // 1. read: what reaches the loop this period
-    const Measurements& latest = frames[static_cast<std::size_t>(k) % kFrames];
-    bool comm_ok = true;
-    const Measurements* frame = &latest;
-    if (after && k < onset_cycle + sc.lost_cycles) {
-      comm_ok = false;
-      lost_run = static_cast<int>(k - onset_cycle + 1);
-      frame = &seen;  // not refreshed
-    } else if (after && sc.late_cycles > 0 && since < sc.late_window_s) {
-      frame = &frames[static_cast<std::size_t>(k - sc.late_cycles) % kFrames];
-    } else if (after && sc.reorder_window_s > 0.0 && since < sc.reorder_window_s && (k - onset_cycle) % 2 == 1) {
-      frame = &frames[static_cast<std::size_t>(k - 2) % kFrames];
-    }
-    if (comm_ok) lost_run = 0;
-    seen = *frame;
-    const std::uint32_t lost = comm_ok ? 0u : static_cast<std::uint32_t>(lost_run);
-
-    // 2. control (after an acknowledge, a minimum-jerk re-approach from where the platform was to the reference)
-    control::Reference ref = traj.evaluate(t);
-    if (reapproach && t < t_ack + kApproach) {
-      const double u = (t - t_ack) / kApproach;
-      const double sb = u * u * u * (10.0 - 15.0 * u + 6.0 * u * u);
-      const double sd = 30.0 * u * u * (1.0 - u) * (1.0 - u) / kApproach;
-      const double sdd = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) / (kApproach * kApproach);
-      const Vec2 d = ref.q - q_ack;
-      ref.qdd = sb * ref.qdd + 2.0 * sd * ref.qd + sdd * d;
-      ref.qd = sb * ref.qd + sd * d;
-      ref.q = q_ack + sb * d;
-    }
-    control::Reference ctrl_ref = ref;
-    if (after && sc.controller == ControllerFault::kWrongTarget) {
-      ctrl_ref.q[0] += sc.target_rate_rad_s * since;
-      ctrl_ref.qd[0] += sc.target_rate_rad_s;
-    }
-    controller.step(seen, ctrl_ref, dt, &ctrl);
-    if (after) {
-      switch (sc.controller) {
-        case ControllerFault::kNone: break;
-        case ControllerFault::kNaN: ctrl.command.voltage_v[0] = std::numeric_limits<double>::quiet_NaN(); break;
-        case ControllerFault::kRunaway: ctrl.command.voltage_v[0] = 5.0; break;
-        case ControllerFault::kChatter: ctrl.command.voltage_v.setConstant(k % 2 == 0 ? 5.0 : 0.0); break;
-        case ControllerFault::kCreep: ctrl.command.voltage_v[1] += sc.creep_v_per_s * since; break;
-        case ControllerFault::kWrongTarget: break;  // its reference was shifted above
-      }
-    }
-
-    // 3. supervise
-    const bool estop = after && since < sc.estop_duration_s;
-    const SupervisorInput in{seen, ref, ctrl, t, dt, estop, comm_ok, lost};
-    const ValveCommand cmd = sup.check(in, &rep);
-    if (rep.state != SafetyState::kOk && !res.detected) {
-      res.detected = true;
-      res.fault = rep.rule;
-      res.signal = rep.signal;
-      res.detect_cycles = after ? k - onset_cycle + 1 : -(onset_cycle - k);
-    }
-    if (rep.state == SafetyState::kOk && after) {
-      max_err = std::max(max_err, (plant.state().x.q - ref.q).cwiseAbs().maxCoeff());
-    }
-    if (next_ack < sc.acknowledge_at_s.size() && t >= sc.acknowledge_at_s[next_ack] - 1e-9) {
-      const bool got = sup.acknowledge();
-      const bool want = next_ack < sc.acknowledge_expect.size() ? sc.acknowledge_expect[next_ack] : true;
-      if (got != want && ack_ok) {
-        ack_ok = false;
-        ack_why = "acknowledge() at t = " + std::to_string(t) + " s returned " + (got ? "true" : "false");
-      }
-      if (got) {
-        controller.reset(seen);
-        reapproach = true;
-        t_ack = t;
-        q_ack = seen.angles_rad;
-      }
-      ++next_ack;
-    }
-
-    // 4. the plant advances (overrun: several periods on one controller step)
-    int half_steps = 2;
-    if (after && since < sc.overrun_window_s) half_steps = static_cast<int>(std::lround(2.0 * sc.overrun_factor));
-    for (int j = 0; j < half_steps; ++j) {
-      if (sc.actuator_fault && plant.state().t_s >= sc.onset_s - 1e-9) plant.mutable_state().faults = sc.actuator;
-      plant.step(cmd);
-      if (plant.state().t_s >= sc.onset_s) {
-        const Vec2& q = plant.state().x.q;
-        peak_exc = std::max(peak_exc, excursion_beyond(q, rom_lo, rom_hi));
-        peak_lim = std::max(peak_lim, excursion_beyond(q, lim_lo, lim_hi));
-        peak_tq = std::max(peak_tq, plant.state().human_torque.cwiseAbs().maxCoeff());
-      }
-    }
-    dt = half_steps * kPlantPeriod;
-    t = plant.state().t_s;
-    plant.measure(&frames[static_cast<std::size_t>(k + 1) % kFrames]);
-  }
-
-  res.simulated_s = t;
-  res.excursion_deg = rad2deg(peak_exc);
-  res.limit_excursion_deg = rad2deg(peak_lim);
-  res.peak_torque_nm = peak_tq;
-  res.max_error_deg = rad2deg(max_err);
-  res.final_state = to_string(sup.state());
-  for (int i = 1; i < kFaultCodeCount; ++i) {
-    res.peak_ratio[static_cast<std::size_t>(i)] = sup.peak_ratio(static_cast<FaultCode>(i));
-  }
+  res.detected = sink.detected;
+  res.fault = sink.fault;
+  res.signal = sink.signal;
+  res.detect_cycles = sink.detect_cycles;
+  res.simulated_s = sink.last.t_s;
+  res.excursion_deg = rad2deg(sink.peak_exc);
+  res.limit_excursion_deg = rad2deg(sink.peak_lim);
+  res.peak_torque_nm = sink.peak_tq;
+  res.max_error_deg = rad2deg(sink.max_err);
+  const auto final_state = static_cast<SafetyState>(sink.last.safety_state);
+  res.final_state = to_string(final_state);
+  res.peak_ratio = sink.peak_ratio;
   double p_end = 0.0;
-  for (int i = 0; i < 3; ++i) {
-    if (!plant.state().faults.valve_stuck[static_cast<std::size_t>(i)])
-      p_end = std::max(p_end, plant.state().x.pressure_pa[i]);
+  for (std::size_t i = 0; i < 3; ++i) {
+    if (!sc.actuator.valve_stuck[i] || !sc.actuator_fault) p_end = std::max(p_end, sink.last.p_true[i]);
   }
   res.final_pressure_bar = pa2bar(p_end);
 
@@ -333,17 +389,18 @@ FaultCaseResult run_fault_scenario(const FaultScenario& sc, const FaultMatrixOpt
     if (!why.empty()) why += "; ";
     why += w;
   };
+  const bool before_onset = res.detected && res.detect_cycles < 1;
   if (res.excursion_deg > sc.tolerance_deg + 1e-9)
     fail("the platform went " + std::to_string(res.excursion_deg) + " deg beyond the range of motion");
   if (sc.within_limits && res.limit_excursion_deg > 1e-9)
     fail("the platform went " + std::to_string(res.limit_excursion_deg) + " deg beyond the supervisor's angle limits");
-  const bool vented_ok = sup.state() == SafetyState::kVented && res.final_pressure_bar < 0.2;
+  const bool vented_ok = final_state == SafetyState::kVented && res.final_pressure_bar < 0.2;
   switch (sc.expect) {
     case Expectation::kDetect:
       if (!res.detected) {
         fail("no fault latched");
       } else {
-        if (res.detect_cycles < 1) fail("a fault latched before the onset (" + res.fault + ")");
+        if (before_onset) fail("a fault latched before the onset (" + res.fault + ")");
         if (res.detect_cycles > res.detect_bound_cycles)
           fail("detected after " + std::to_string(res.detect_cycles) + " periods (bound " +
                std::to_string(res.detect_bound_cycles) + ")");
@@ -354,15 +411,15 @@ FaultCaseResult run_fault_scenario(const FaultScenario& sc, const FaultMatrixOpt
       if (res.detected) fail("a fault latched: " + res.fault + " (" + res.signal + ")");
       break;
     case Expectation::kEither:
-      if (res.detected && res.detect_cycles < 1) fail("a fault latched before the onset (" + res.fault + ")");
+      if (before_onset) fail("a fault latched before the onset (" + res.fault + ")");
       if (res.detected && sc.acknowledge_at_s.empty() && !vented_ok) fail("not vented at the end");
       break;
   }
   if (!loader_rejected) fail("the trajectory loader accepted the unsafe file");
-  if (!ack_ok) fail(ack_why);
-  if (!sc.acknowledge_at_s.empty() && next_ack < sc.acknowledge_at_s.size()) fail("not every acknowledge ran");
-  if (!sc.acknowledge_at_s.empty() && sc.acknowledge_expect.back() && sup.state() != SafetyState::kOk)
-    fail("not back to ok after the acknowledge (" + std::string(sup.fault_name()) + ")");
+  if (!script.ok) fail(script.why);
+  if (!sc.acknowledge_at_s.empty() && script.done() < sc.acknowledge_at_s.size()) fail("not every acknowledge ran");
+  if (!sc.acknowledge_at_s.empty() && sc.acknowledge_expect.back() && final_state != SafetyState::kOk)
+    fail("not back to ok after the acknowledge (" + std::string(loop.supervisor().fault_name()) + ")");
   res.passed = why.empty();
   res.why = why;
   return res;

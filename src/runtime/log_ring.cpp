@@ -1,6 +1,7 @@
 #include "softankle/runtime/log_ring.hpp"
 
 #include <fcntl.h>
+#include <time.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -18,7 +19,7 @@
 
 #include "softankle/core/types.hpp"
 #include "softankle/runtime/hardware_interface.hpp"
-#include "softankle/runtime/safety_filter.hpp"
+#include "softankle/runtime/supervisor.hpp"
 
 namespace softankle::runtime {
 
@@ -62,7 +63,19 @@ std::size_t LogRing::size() const noexcept {
   return static_cast<std::size_t>(head - tail);
 }
 
-// ---- CSV --------------------------------------------------------------------------------------------------------
+// ---- ring sink --------------------------------------------------------------------------------------------------
+
+void RingSink::record(const LogRecord& r) noexcept {
+  if (wait_) {  // simulated time: wait for the writer rather than drop
+    for (int i = 0; i < 100000 && ring_.size() >= ring_.capacity() && !ring_.failed(); ++i) {
+      const timespec ts{0, 100'000};
+      nanosleep(&ts, nullptr);
+    }
+  }
+  ring_.push(r);
+}
+
+// ---- CSV file ---------------------------------------------------------------------------------------------------
 
 namespace {
 const char* hw_name(std::uint8_t s) {
@@ -70,50 +83,21 @@ const char* hw_name(std::uint8_t s) {
                                                                   : "unknown";
 }
 const char* safety_name(std::uint8_t s) {
-  return s <= static_cast<std::uint8_t>(SafetyLevel::kVented) ? to_string(static_cast<SafetyLevel>(s)) : "unknown";
+  return s <= static_cast<std::uint8_t>(SafetyState::kVented) ? to_string(static_cast<SafetyState>(s)) : "unknown";
 }
 std::string fault_text(const LogRecord& r) {
-  const auto len = static_cast<std::size_t>(
-      std::find(r.fault.begin(), r.fault.end(), '\0') - r.fault.begin());
-  std::string s(r.fault.data(), len);
-  for (char& c : s) {
-    if (c == ',' || c == '\n' || c == '\r' || c == '"') c = ' ';
-  }
-  return s;
+  const auto len = static_cast<std::size_t>(std::find(r.fault.begin(), r.fault.end(), '\0') - r.fault.begin());
+  return std::string(r.fault.data(), len);
 }
-}  // namespace
-
-std::string log_csv_header() {
-  return "cycle,t_s,sample_t_s,period_ms,latency_us,hw_state,safety_state,vent,loop_flags,ctrl_flags,lost_cycles,"
-         "overruns,theta_deg,phi_deg,theta_d_deg,phi_d_deg,x1_mm,x2_mm,x3_mm,x1_d_mm,x2_d_mm,x3_d_mm,"
-         "p1_bar,p2_bar,p3_bar,u1_ctrl_V,u2_ctrl_V,u3_ctrl_V,u1_V,u2_V,u3_V,p1_cmd_bar,p2_cmd_bar,p3_cmd_bar,"
-         "s_theta_rad_s,s_phi_rad_s,tau_theta_Nm,tau_phi_Nm,tau_d_hat_theta_Nm,tau_d_hat_phi_Nm,fault";
-}
-
-std::string log_csv_line(const LogRecord& r) {
-  char line[1024];
-  const int n = std::snprintf(
-      line, sizeof line,
-      "%llu,%.6f,%.6f,%.6f,%.3f,%s,%s,%u,%u,%u,%u,%llu,"
-      "%.5f,%.5f,%.5f,%.5f,%.4f,%.4f,%.4f,%.4f,%.4f,%.4f,"
-      "%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,"
-      "%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%s",
-      static_cast<unsigned long long>(r.cycle), r.t_s, r.sample_t_s, r.period_s * 1e3, r.latency_s * 1e6,
-      hw_name(r.hw_state), safety_name(r.safety_state), static_cast<unsigned>(r.vent), r.loop_flags, r.ctrl_flags,
-      r.lost_cycles, static_cast<unsigned long long>(r.overruns), rad2deg(r.q[0]), rad2deg(r.q[1]),
-      rad2deg(r.q_d[0]), rad2deg(r.q_d[1]), r.x[0] * 1e3, r.x[1] * 1e3, r.x[2] * 1e3, r.x_d[0] * 1e3,
-      r.x_d[1] * 1e3, r.x_d[2] * 1e3, pa2bar(r.p[0]), pa2bar(r.p[1]), pa2bar(r.p[2]), r.u_ctrl[0], r.u_ctrl[1],
-      r.u_ctrl[2], r.u[0], r.u[1], r.u[2], pa2bar(r.p_cmd[0]), pa2bar(r.p_cmd[1]), pa2bar(r.p_cmd[2]), r.s[0],
-      r.s[1], r.tau[0], r.tau[1], r.tau_d_hat[0], r.tau_d_hat[1], fault_text(r).c_str());
-  return std::string(line, static_cast<std::size_t>(std::clamp(n, 0, static_cast<int>(sizeof line) - 1)));
-}
-
-namespace {
 bool write_all(int fd, const char* data, std::size_t n) {
   while (n > 0) {
     const ssize_t w = ::write(fd, data, n);
     if (w < 0) {
       if (errno == EINTR) continue;
+      return false;
+    }
+    if (w == 0) {
+      errno = ENOSPC;
       return false;
     }
     data += w;
@@ -123,7 +107,7 @@ bool write_all(int fd, const char* data, std::size_t n) {
 }
 }  // namespace
 
-CsvFileSink::CsvFileSink(const std::string& path) : path_(path) {
+CsvRecordFile::CsvRecordFile(const std::string& path) : path_(path) {
   fd_ = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd_ < 0) throw std::runtime_error("cannot create " + path + ": " + std::strerror(errno));
   const std::string header = log_csv_header() + "\n";
@@ -136,30 +120,25 @@ CsvFileSink::CsvFileSink(const std::string& path) : path_(path) {
   buf_.reserve(1 << 16);
 }
 
-CsvFileSink::~CsvFileSink() {
+CsvRecordFile::~CsvRecordFile() {
   if (fd_ >= 0) {
     ::fdatasync(fd_);
     ::close(fd_);
   }
 }
 
-bool CsvFileSink::write(const LogRecord* records, std::size_t n) {
+bool CsvRecordFile::write(const LogRecord* records, std::size_t n) {
   buf_.clear();
-  for (std::size_t i = 0; i < n; ++i) {
-    buf_ += log_csv_line(records[i]);
-    buf_ += '\n';
-  }
-  return write_all(fd_, buf_.data(), buf_.size());
+  for (std::size_t i = 0; i < n; ++i) append_log_csv_line(records[i], &buf_);
+  if (write_all(fd_, buf_.data(), buf_.size())) return true;
+  error_ = "cannot write " + path_ + ": " + std::strerror(errno);
+  return false;
 }
 
-bool CsvFileSink::flush() { return ::fdatasync(fd_) == 0; }
-
-bool write_records_csv(const std::string& path, const LogRecord* records, std::size_t n) {
-  std::ofstream f(path, std::ios::trunc);
-  f << log_csv_header() << '\n';
-  for (std::size_t i = 0; i < n; ++i) f << log_csv_line(records[i]) << '\n';
-  f.flush();
-  return static_cast<bool>(f);
+bool CsvRecordFile::flush() {
+  if (::fdatasync(fd_) == 0) return true;
+  error_ = "cannot sync " + path_ + ": " + std::strerror(errno);
+  return false;
 }
 
 int CsvLog::column(const std::string& name) const {
@@ -221,7 +200,7 @@ double steady_s() {
 }
 }  // namespace
 
-LogWriter::LogWriter(LogRing& ring, RecordSink& sink, const LogWriterOptions& options)
+LogWriter::LogWriter(LogRing& ring, RecordFile& sink, const LogWriterOptions& options)
     : ring_(ring), sink_(sink), options_(options), batch_(256), history_(std::max<std::size_t>(1, options.fault_history)) {}
 
 LogWriter::~LogWriter() { stop(); }
@@ -237,13 +216,19 @@ void LogWriter::stop() {
   drain_now();
 }
 
+void LogWriter::fail(const std::string& what) {
+  ++stats_.sink_errors;
+  if (stats_.first_error.empty()) stats_.first_error = what;
+  ring_.set_failed();
+}
+
 void LogWriter::drain_now() {
   while (drain()) {
   }
   if (sink_.flush()) {
     ++stats_.flushes;
   } else {
-    ++stats_.sink_errors;
+    fail(sink_.error());
   }
 }
 
@@ -257,7 +242,7 @@ void LogWriter::thread_main() {
       if (sink_.flush()) {
         ++stats_.flushes;
       } else {
-        ++stats_.sink_errors;
+        fail(sink_.error());
       }
       last_flush_s_ = now;
     }
@@ -272,7 +257,8 @@ bool LogWriter::drain() {
   if (sink_.write(batch_.data(), n)) {
     stats_.written += n;
   } else {
-    ++stats_.sink_errors;
+    stats_.lost += n;
+    fail(sink_.error());
   }
   for (std::size_t i = 0; i < n; ++i) {
     remember(batch_[i]);
@@ -300,11 +286,15 @@ void LogWriter::write_fault_report(const LogRecord& latched) {
   for (std::size_t i = 0; i < history_count_; ++i) rows.push_back(history_[(first + i) % history_.size()]);
   std::uint64_t missing = 0;  // cycles the ring dropped inside the window
   if (!rows.empty()) missing = rows.back().cycle - rows.front().cycle + 1 - rows.size();
-  const bool ok_csv = write_records_csv(csv, rows.data(), rows.size());
+  std::string csv_error;
+  const bool ok_csv = write_records_csv(csv, rows, &csv_error);
   nlohmann::json j;
   j["fault"] = fault_text(latched);
-  j["t_s"] = latched.t_s;
-  j["cycle"] = latched.cycle;
+  j["rule"] = fault_text(latched).substr(0, fault_text(latched).find(' '));
+  j["detected_t_s"] = latched.fault_t_s;
+  j["detected_cycle"] = latched.fault_cycle;
+  j["vented_t_s"] = latched.t_s;
+  j["vented_cycle"] = latched.cycle;
   j["hardware_state"] = hw_name(latched.hw_state);
   j["safety_state"] = safety_name(latched.safety_state);
   j["cycles_in_report"] = rows.size();
@@ -320,11 +310,13 @@ void LogWriter::write_fault_report(const LogRecord& latched) {
                {"ctrl_flags", latched.ctrl_flags},
                {"loop_flags", latched.loop_flags}};
   j["csv"] = csv;
-  std::ofstream f(json, std::ios::trunc);
-  f << j.dump(2) << '\n';
-  f.flush();
-  if (!ok_csv || !f) {
-    ++stats_.sink_errors;
+  const std::string text = j.dump(2) + "\n";
+  const int fd = ::open(json.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  const bool ok_json = fd >= 0 && write_all(fd, text.data(), text.size()) && ::fsync(fd) == 0;
+  const std::string json_error = std::string("cannot write ") + json + ": " + std::strerror(errno);
+  if (fd >= 0) ::close(fd);
+  if (!ok_csv || !ok_json) {
+    fail(!ok_csv ? csv_error : json_error);
     return;
   }
   ++stats_.fault_reports;

@@ -15,15 +15,24 @@
 
 namespace softankle::runtime {
 
-namespace {
-std::int64_t now_ns() noexcept { return detail::monotonic_ns(); }
+// ---- clocks -----------------------------------------------------------------------------------------------------
 
-void sleep_until_ns(std::int64_t deadline) noexcept {
+std::int64_t MonotonicClock::now_ns() noexcept { return detail::monotonic_ns(); }
+
+void MonotonicClock::sleep_until_ns(std::int64_t deadline) noexcept {
   const timespec ts = detail::to_timespec(deadline);
   while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
   }
 }
 
+std::int64_t period_ns(double period_s) noexcept {
+  const double ns = period_s * 1e9;
+  if (!(ns >= 1.0)) return 1;
+  if (!(ns < 9e18)) return static_cast<std::int64_t>(9e18);
+  return static_cast<std::int64_t>(std::llround(ns));
+}
+
+namespace {
 void copy_name(const char* src, std::array<char, 64>* dst) noexcept {
   std::size_t i = 0;
   if (src != nullptr) {
@@ -134,20 +143,23 @@ const char* to_string(StopReason r) noexcept {
   return "unknown";
 }
 
-Loop::Loop(const LoopConfig& config, HardwareInterface& hw, control::Controller& controller, SafetyFilter& safety,
-           const control::Trajectory* trajectory, LogRing* ring, Estimator* estimator)
+Loop::Loop(const LoopConfig& config, Clock& clock, HardwareInterface& hw, control::Controller& controller,
+           const SupervisorConfig& supervisor, const control::Trajectory* trajectory, RecordSink* sink,
+           Estimator* estimator)
     : config_(config),
+      clock_(clock),
       hw_(hw),
       controller_(controller),
-      safety_(safety),
+      supervisor_(supervisor),
       trajectory_(trajectory),
-      ring_(ring),
+      sink_(sink),
       estimator_(estimator),
       home_lengths_(model::home_lengths(config.geometry)),
       latency_(1e-7, config.collect_timing ? 0.02 : 1e-7),
       jitter_(1e-7, config.collect_timing ? 0.02 : 1e-7) {
   if (!(config_.period_s > 0.0)) config_.period_s = 1e-3;
   if (!(config_.stop_ramp_s >= 0.0)) config_.stop_ramp_s = 0.3;
+  if (!(config_.reapproach_s >= 0.0)) config_.reapproach_s = 0.0;
 }
 
 bool Loop::prepare(std::string* error) {
@@ -155,9 +167,12 @@ bool Loop::prepare(std::string* error) {
     if (error != nullptr) *error = std::string("cannot configure the ") + hw_.name() + " backend: " + hw_.error();
     return false;
   }
-  if (hw_.state() == HardwareState::kConfigured && !hw_.activate()) {
-    if (error != nullptr) *error = std::string("cannot activate the ") + hw_.name() + " backend: " + hw_.error();
-    return false;
+  if (hw_.state() == HardwareState::kConfigured) {
+    if (!hw_.activate()) {
+      if (error != nullptr) *error = std::string("cannot activate the ") + hw_.name() + " backend: " + hw_.error();
+      return false;
+    }
+    ++stats_.activations;
   }
   if (hw_.state() != HardwareState::kActive) {
     if (error != nullptr) *error = std::string("the ") + hw_.name() + " backend is " + to_string(hw_.state());
@@ -169,26 +184,64 @@ bool Loop::prepare(std::string* error) {
 
 void Loop::reset_stages(const Measurements& m) noexcept {
   controller_.reset(m);
-  safety_.reset(m);
+  supervisor_.reset(m);
   hold_q_ = m.angles_rad.allFinite() ? m.angles_rad : Vec2::Zero();
 }
 
 void Loop::handle_requests() noexcept {
   if (ack_request_.exchange(false, std::memory_order_relaxed) && fault_latched_) {
-    if (safety_.acknowledge()) {
-      const bool hw_ok = hw_.state() != HardwareState::kFaulted || hw_.acknowledge();
-      if (hw_ok) fault_latched_ = false;
+    bool ok = supervisor_.acknowledge();
+    if (ok) ok = hw_.state() != HardwareState::kFaulted || hw_.acknowledge();
+    if (ok) {
+      fault_latched_ = false;
+      fault_open_ = false;
+      ++stats_.acknowledged;
+    } else {
+      ++stats_.acknowledge_refused;
     }
   }
   if (activate_request_.exchange(false, std::memory_order_relaxed) && !fault_latched_ && !stopping_ &&
       hw_.state() == HardwareState::kConfigured && hw_.activate()) {
-    first_cycle_ = true;  // reset the controller and the filter from this cycle's sample
+    ++stats_.activations;
+    first_cycle_ = true;  // reset the controller and the supervisor's histories from this cycle's sample
+    reapproach_ = trajectory_ != nullptr && config_.reapproach_s > 0.0;
+  }
+}
+
+void Loop::open_fault(double t, FaultCode rule, const char* text) noexcept {
+  fault_open_ = true;
+  ++stats_.detections;
+  current_ = FaultEvent{};
+  current_.rule = rule;
+  copy_name(text, &current_.text);
+  current_.detect_t_s = t;
+  current_.detect_cycle = cycle_;
+  FaultEvent& ev = stopping_ ? stats_.stop_fault : stats_.first_fault;
+  if (!ev.any()) ev = current_;
+}
+
+void Loop::reference(double t) noexcept {
+  if (trajectory_ == nullptr) {
+    ref_.q = hold_q_;
+    ref_.qd.setZero();
+    ref_.qdd.setZero();
+    return;
+  }
+  trajectory_->evaluate(t, &ref_);
+  if (reapproach_) {
+    const double elapsed = t - reapproach_t0_;
+    if (elapsed < config_.reapproach_s) {
+      ref_ = control::blend_from_rest(reapproach_q0_, ref_, elapsed, config_.reapproach_s);
+    } else {
+      reapproach_ = false;
+    }
   }
 }
 
 void Loop::cycle(double t, double dt) noexcept {
   if (finished_) return;
-  const std::int64_t work_start = config_.realtime ? now_ns() : 0;
+  const std::int64_t work_start = clock_.now_ns();
+  if (script_ != nullptr) script_->on_cycle(t, *this);
   handle_requests();
   std::uint32_t flags = overran_ ? kLoopFlagOverrun : kLoopFlagNone;
 
@@ -207,30 +260,28 @@ void Loop::cycle(double t, double dt) noexcept {
   }
   if (first_cycle_) {
     reset_stages(meas_);
+    if (reapproach_) {
+      reapproach_t0_ = t;
+      reapproach_q0_ = hold_q_;
+    }
     first_cycle_ = false;
   }
   // 3. control
-  if (trajectory_ != nullptr) {
-    trajectory_->evaluate(t, &ref_);
-  } else {
-    ref_.q = hold_q_;
-    ref_.qd.setZero();
-    ref_.qdd.setZero();
-  }
+  reference(t);
+  if (reapproach_) flags |= kLoopFlagReapproach;
   if (controller_.step(meas_, ref_, dt, &ctrl_) != Status::kOk) {
     ++stats_.controller_errors;
     flags |= kLoopFlagControllerError;
   }
   // protective stop: the ramp replaces the controller's command
-  if (!stopping_ && (stop_request_.load(std::memory_order_relaxed) || !(t < config_.duration_s))) {
+  const bool requested = stop_request_.load(std::memory_order_relaxed);
+  if (!stopping_ && (requested || !(t + 1e-9 < config_.duration_s))) {
     stopping_ = true;
     stop_t_s_ = t;
     stats_.stop_started_s = t;
     const ValveCommand& last = hw_.last_written();
     stop_from_v_ = last.vent ? Vec3::Zero() : last.voltage_v;
-    if (reason_ == StopReason::kNone) {
-      reason_ = stop_request_.load(std::memory_order_relaxed) ? StopReason::kRequested : StopReason::kDuration;
-    }
+    if (reason_ == StopReason::kNone) reason_ = requested ? StopReason::kRequested : StopReason::kDuration;
   }
   bool ramp_done = false;
   if (stopping_) {
@@ -241,28 +292,43 @@ void Loop::cycle(double t, double dt) noexcept {
     const double ramp = std::max(0.0, config_.stop_ramp_s - config_.period_s);
     ramp_done = !(elapsed + 0.5 * config_.period_s < ramp);
     const double f = ramp_done ? 0.0 : std::clamp(1.0 - elapsed / ramp, 0.0, 1.0);
-    stop_ctrl_ = ctrl_;  // the controller's own output stays in the log; the filter sees the ramp
+    stop_ctrl_ = ctrl_;  // the controller's own output stays in the record; the supervisor sees the ramp
     stop_ctrl_.command.voltage_v = stop_from_v_ * f;
     stop_ctrl_.command.vent = ramp_done;
   }
   // 4. supervisor
   const bool estop = estop_.load(std::memory_order_relaxed);
   if (estop) flags |= kLoopFlagEstop;
-  const HardwareHealth& health = hw_.health();
-  const SafetyInput in{meas_, ref_, stopping_ ? stop_ctrl_ : ctrl_, t, dt, estop, fresh, health.lost_cycles};
-  ValveCommand cmd = safety_.check(in);
-  if (stopping_) {  // the filter may lower the ramp, never raise it
+  const bool record_ok = sink_ == nullptr || sink_->healthy();
+  const SupervisorInput in{meas_, ref_, stopping_ ? stop_ctrl_ : ctrl_, t, dt, estop, fresh,
+                           hw_.health().lost_cycles, record_ok};
+  ValveCommand cmd = supervisor_.check(in, &report_);
+  if (stopping_) {  // the supervisor may lower the ramp, never raise it
     cmd.voltage_v = cmd.voltage_v.cwiseMin(stop_ctrl_.command.voltage_v);
     if (ramp_done) cmd = vent_command();
   }
-  const SafetyLevel level = safety_.state();
-  if (!fault_latched_ && (level == SafetyLevel::kVented || hw_.state() == HardwareState::kFaulted)) {
+  if (report_.state == SafetyState::kOk) {
+    if ((report_.clipped & kClipRate) != 0u) ++stats_.clipped_cycles[0];
+    if ((report_.clipped & kClipPressure) != 0u) ++stats_.clipped_cycles[1];
+    if ((report_.clipped & kClipForce) != 0u) ++stats_.clipped_cycles[2];
+    if (report_.held) ++stats_.held_cycles;
+  }
+  if (!fault_open_ && report_.state != SafetyState::kOk) {  // detected in this cycle
+    open_fault(t, report_.fault, supervisor_.fault_text());
+    flags |= kLoopFlagFaultDetected;
+  }
+  const bool hw_faulted = hw_.state() == HardwareState::kFaulted;
+  if (!fault_latched_ && (report_.state == SafetyState::kVented || hw_faulted)) {
     fault_latched_ = true;
     fault_t_s_ = t;
     ++stats_.faults;
     flags |= kLoopFlagFaultLatched;
-    if (hw_.state() != HardwareState::kFaulted) hw_.fault(safety_.fault_name());
-    reason_ = StopReason::kFault;
+    if (!fault_open_) {  // the hardware faulted by itself: that is the detection
+      open_fault(t, FaultCode::kNone, hw_.fault_reason());
+      flags |= kLoopFlagFaultDetected;
+    }
+    if (!hw_faulted) hw_.fault(supervisor_.fault_text()[0] != '\0' ? supervisor_.fault_text() : "supervisor");
+    if (!stopping_) reason_ = StopReason::kFault;
   }
   // 5. write
   if (!hw_.write(cmd)) {
@@ -270,6 +336,12 @@ void Loop::cycle(double t, double dt) noexcept {
     flags |= kLoopFlagWriteFailed;
   }
   const ValveCommand& written = hw_.last_written();
+  if (fault_latched_ && written.vent && fault_open_ && current_.vented_t_s < 0.0) {
+    current_.vented_t_s = t;
+    for (FaultEvent* ev : {&stats_.first_fault, &stats_.stop_fault}) {
+      if (ev->any() && ev->detect_cycle == current_.detect_cycle) ev->vented_t_s = t;
+    }
+  }
   if ((ramp_done || fault_latched_) && written.vent && stats_.vented_at_s < 0.0) stats_.vented_at_s = t;
   if (stopping_ && (ramp_done || fault_latched_)) finished_ = true;
   if (fault_latched_ && config_.after_fault_s >= 0.0 &&
@@ -277,14 +349,15 @@ void Loop::cycle(double t, double dt) noexcept {
     finished_ = true;
   }
   // 6. record
-  record(t, dt, fresh, written, flags);
+  record(t, dt, written, flags);
   ++cycle_;
   ++stats_.cycles;
-  if (config_.realtime) stats_.max_work_s = std::max(stats_.max_work_s, static_cast<double>(now_ns() - work_start) * 1e-9);
+  if (!clock_.simulated()) {
+    stats_.max_work_s = std::max(stats_.max_work_s, static_cast<double>(clock_.now_ns() - work_start) * 1e-9);
+  }
 }
 
-void Loop::record(double t, double dt, bool fresh, const ValveCommand& written, std::uint32_t flags) noexcept {
-  (void)fresh;
+void Loop::record(double t, double dt, const ValveCommand& written, std::uint32_t flags) noexcept {
   LogRecord& r = record_;
   r.cycle = cycle_;
   r.t_s = t;
@@ -292,10 +365,11 @@ void Loop::record(double t, double dt, bool fresh, const ValveCommand& written, 
   r.period_s = dt;
   r.latency_s = latency_s_;
   r.hw_state = static_cast<std::uint8_t>(hw_.state());
-  r.safety_state = static_cast<std::uint8_t>(safety_.state());
+  r.safety_state = static_cast<std::uint8_t>(report_.state);
   r.vent = written.vent ? 1 : 0;
   r.loop_flags = flags;
   r.ctrl_flags = ctrl_.flags;
+  r.clip_flags = report_.clipped;
   r.lost_cycles = hw_.health().lost_cycles;
   r.overruns = stats_.overruns;
   put(&r.q, meas_.angles_rad);
@@ -306,21 +380,28 @@ void Loop::record(double t, double dt, bool fresh, const ValveCommand& written, 
   put(&r.u_ctrl, ctrl_.command.voltage_v);
   put(&r.u, written.voltage_v);
   put(&r.p_cmd, ctrl_.pressure_cmd_pa);
+  put(&r.f_cmd, ctrl_.force_n);
   put(&r.s, ctrl_.s);
   put(&r.tau, ctrl_.tau);
+  put(&r.tau_achieved, ctrl_.tau_achieved);
   put(&r.tau_d_hat, ctrl_.tau_d_hat);
-  const bool faulted = r.safety_state != 0 || hw_.state() == HardwareState::kFaulted;
-  const char* fault = !faulted ? "" : (safety_.fault_name()[0] != '\0' ? safety_.fault_name() : hw_.fault_reason());
-  copy_name(fault, &r.fault);
-  if (ring_ != nullptr) {
-    if (config_.wait_for_log && !config_.realtime) {  // fast mode: wait for the writer rather than drop
-      for (int i = 0; i < 100000 && ring_->size() >= ring_->capacity(); ++i) {
-        const timespec ts{0, 100'000};
-        nanosleep(&ts, nullptr);
-      }
-    }
-    if (!ring_->push(r)) ++stats_.log_drops;
+  put(&r.beta_hat, ctrl_.beta_hat);
+  r.has_truth = hw_.ground_truth(&truth_) ? 1 : 0;
+  if (r.has_truth != 0) {
+    put(&r.q_true, truth_.q_rad);
+    put(&r.p_true, truth_.pressure_pa);
+    put(&r.f_true, truth_.muscle_force_n);
+    put(&r.tau_human, truth_.human_torque_nm);
+    put(&r.tau_ext, truth_.external_torque_nm);
+    r.f_ext = truth_.external_force_n;
   }
+  const bool faulted = fault_open_ || hw_.state() == HardwareState::kFaulted;
+  const char* fault = "";
+  if (faulted) fault = supervisor_.fault_text()[0] != '\0' ? supervisor_.fault_text() : hw_.fault_reason();
+  copy_name(fault, &r.fault);
+  r.fault_t_s = faulted && fault_open_ ? current_.detect_t_s : -1.0;
+  r.fault_cycle = faulted && fault_open_ ? current_.detect_cycle : 0;
+  if (sink_ != nullptr) sink_->record(r);
 
   const double err = (meas_.angles_rad - ref_.q).cwiseAbs().maxCoeff();
   if (hw_.state() == HardwareState::kActive && !stopping_ && std::isfinite(err)) {
@@ -335,57 +416,61 @@ void Loop::record(double t, double dt, bool fresh, const ValveCommand& written, 
   for (int i = 0; i < 3; ++i) live_.p_pa[i].store(meas_.pressure_pa[i], std::memory_order_relaxed);
   live_.cycles.store(cycle_ + 1, std::memory_order_relaxed);
   live_.overruns.store(stats_.overruns, std::memory_order_relaxed);
-  live_.log_drops.store(stats_.log_drops, std::memory_order_relaxed);
   live_.fault.store(fault, std::memory_order_relaxed);
-  const double period = dt;
   if (cycle_ > 0) {
-    stats_.min_period_s = std::min(stats_.min_period_s, period);
-    stats_.max_period_s = std::max(stats_.max_period_s, period);
+    stats_.min_period_s = std::min(stats_.min_period_s, dt);
+    stats_.max_period_s = std::max(stats_.max_period_s, dt);
   }
 }
 
 StopReason Loop::run() {
   if (!prepared_) return StopReason::kNotReady;
-  const auto period_ns = static_cast<std::int64_t>(std::llround(config_.period_s * 1e9));
-  std::int64_t start = now_ns();
+  const std::int64_t period = period_ns(config_.period_s);
+  const bool simulated = clock_.simulated();
+  // The clock starts with the first cycle (t = 0 at the first read), whenever it gets the CPU.
+  const std::int64_t start = clock_.now_ns();
   std::int64_t deadline = start;
   std::int64_t prev_wake = start;
-  bool first = true;
+  std::int64_t index = 0, prev_index = 0;  // deadlines since the start
+  double prev_latency = 0.0, prev_t = 0.0;
   while (!finished_) {
+    clock_.sleep_until_ns(deadline);
+    const std::int64_t wake = clock_.now_ns();
+    latency_s_ = static_cast<double>(std::max<std::int64_t>(0, wake - deadline)) * 1e-9;
     double t = 0.0, dt = config_.period_s;
-    std::int64_t wake = 0;
-    if (config_.realtime) {
-      if (first) {  // the clock starts with the first cycle (t = 0 at the first read), whenever it gets the CPU
-        start = deadline = prev_wake = now_ns();
-        first = false;
-      } else {
-        sleep_until_ns(deadline);
+    if (simulated) {
+      // On time, t is exactly index x period (the same figures as t = k period); late, the latency adds on.
+      t = static_cast<double>(index) * config_.period_s + latency_s_;
+      if (cycle_ > 0) {
+        dt = latency_s_ == 0.0 && prev_latency == 0.0
+                 ? static_cast<double>(index - prev_index) * config_.period_s
+                 : t - prev_t;
       }
-      wake = now_ns();
-      latency_s_ = static_cast<double>(std::max<std::int64_t>(0, wake - deadline)) * 1e-9;
-      if (cycle_ > 0) dt = static_cast<double>(wake - prev_wake) * 1e-9;
-      prev_wake = wake;
-      t = static_cast<double>(wake - start) * 1e-9;
     } else {
-      t = static_cast<double>(cycle_) * config_.period_s;
+      t = static_cast<double>(wake - start) * 1e-9;
+      if (cycle_ > 0) dt = static_cast<double>(wake - prev_wake) * 1e-9;
     }
+    prev_wake = wake;
+    prev_index = index;
+    prev_latency = latency_s_;
+    prev_t = t;
     const std::uint64_t before = cycle_;
     cycle(t, dt);
-    if (config_.realtime) {
-      if (config_.collect_timing && before > 0) {
-        latency_.add(latency_s_);
-        jitter_.add(std::abs(dt - config_.period_s));
-      }
-      stats_.max_latency_s = std::max(stats_.max_latency_s, latency_s_);
-      const std::int64_t end = now_ns();
-      deadline += period_ns;
-      overran_ = end > deadline;
-      if (overran_) {
-        ++stats_.overruns;
-        const std::int64_t missed = (end - deadline) / period_ns;  // deadlines already past: skipped
-        deadline += missed * period_ns;
-        stats_.missed_deadlines += static_cast<std::uint64_t>(missed);
-      }
+    if (!simulated && config_.collect_timing && before > 0) {
+      latency_.add(latency_s_);
+      jitter_.add(std::abs(dt - config_.period_s));
+    }
+    stats_.max_latency_s = std::max(stats_.max_latency_s, latency_s_);
+    const std::int64_t end = clock_.now_ns();
+    deadline += period;
+    ++index;
+    overran_ = end > deadline;
+    if (overran_) {
+      ++stats_.overruns;
+      const std::int64_t missed = (end - deadline) / period;  // deadlines already past: skipped
+      deadline += missed * period;
+      index += missed;
+      stats_.missed_deadlines += static_cast<std::uint64_t>(missed);
     }
   }
   if (hw_.state() == HardwareState::kActive) hw_.deactivate();

@@ -3,12 +3,12 @@
 #include <algorithm>
 #include <cmath>
 
-#include "clock.hpp"
+#include "softankle/model/dynamics.hpp"
 
 namespace softankle::runtime {
 
-SimBackend::SimBackend(const sim::RunSetup& setup, const SimBackendOptions& options)
-    : scenario_(setup.scenario), options_(options) {
+SimBackend::SimBackend(const sim::RunSetup& setup, Clock& clock, const SimBackendOptions& options)
+    : scenario_(setup.scenario), clock_(clock), options_(options) {
   sim::PlantConfig pc;
   pc.robot = setup.truth;
   pc.subject = setup.subject;
@@ -44,28 +44,25 @@ bool SimBackend::on_acknowledge(std::string* error) {
 
 void SimBackend::step_plant() noexcept {
   sim::PlantState& ps = plant_->mutable_state();
-  sim::apply_scenario_events(scenario_, ps.t_s, period_s_, &ps);
+  sim::apply_scenario_events(scenario_, static_cast<double>(steps_) * period_s_, period_s_, &ps);
   plant_->step(held_);
   ++steps_;
 }
 
 int SimBackend::steps_due() noexcept {
-  if (!options_.follow_wall_clock) return 1;
-  const auto period_ns = static_cast<std::int64_t>(std::llround(period_s_ * 1e9));
-  const std::int64_t elapsed_ns = detail::monotonic_ns() - wall_origin_ns_;
-  const auto due = static_cast<std::uint64_t>(std::max<std::int64_t>(0, elapsed_ns / period_ns));
-  const std::uint64_t n = std::min<std::uint64_t>(due > wall_steps_ ? due - wall_steps_ : 0,
+  const std::int64_t elapsed_ns = clock_.now_ns() - origin_ns_;
+  const auto due = static_cast<std::uint64_t>(std::max<std::int64_t>(0, elapsed_ns / period_ns(period_s_)));
+  const std::uint64_t n = std::min<std::uint64_t>(due > clock_steps_ ? due - clock_steps_ : 0,
                                                   static_cast<std::uint64_t>(options_.max_catch_up_steps));
-  wall_steps_ += n;  // what the cap leaves is caught up at the next reads
+  clock_steps_ += n;  // what the cap leaves is caught up at the next reads
   return static_cast<int>(n);
 }
 
 bool SimBackend::on_read(Measurements* out) noexcept {
   if (first_read_) {
     first_read_ = false;
-    const auto period_ns = static_cast<std::int64_t>(std::llround(period_s_ * 1e9));
-    wall_origin_ns_ = detail::monotonic_ns() - period_ns / 2;
-    wall_steps_ = 0;
+    origin_ns_ = clock_.now_ns() - period_ns(period_s_) / 2;
+    clock_steps_ = 0;
   } else {
     const int n = steps_due();
     for (int k = 0; k < n; ++k) step_plant();
@@ -84,6 +81,21 @@ bool SimBackend::on_read(Measurements* out) noexcept {
 
 bool SimBackend::on_write(const ValveCommand& cmd) noexcept {
   held_ = cmd;
+  return true;
+}
+
+bool SimBackend::ground_truth(GroundTruth* out) const noexcept {
+  const sim::PlantState& ps = plant_->state();
+  out->q_rad = ps.x.q;
+  out->pressure_pa = ps.x.pressure_pa;
+  out->muscle_force_n = ps.muscle_force_n;
+  out->human_torque_nm = ps.human_torque;
+  // The external force of the period that starts now (the plant applies it at its next step).
+  const sim::ExternalForce ext = sim::external_force_at(scenario_, static_cast<double>(steps_) * period_s_, ps.external);
+  out->external_force_n = ext.force_fixed.norm();
+  out->external_torque_nm = ext.force_fixed.squaredNorm() > 0.0
+                                ? model::point_force_torque(ps.x.q, ext.point_moving, ext.force_fixed)
+                                : Vec2::Zero();
   return true;
 }
 

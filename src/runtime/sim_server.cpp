@@ -52,9 +52,8 @@ SimServer::SimServer(const sim::RunSetup& setup, const SimServerOptions& options
     throw std::invalid_argument("serve duration " + std::to_string(options_.duration_s) + " s: must be positive");
   }
   if (options_.max_catch_up_ticks < 1) throw std::invalid_argument("max_catch_up_ticks must be at least 1");
-  SimBackendOptions so;
-  so.follow_wall_clock = false;  // the box's own clock decides when the plant advances: one period per tick
-  robot_ = std::make_unique<SimBackend>(setup, so);
+  // The box's own clock decides when the plant advances: one period per tick, on a simulated clock of its own.
+  robot_ = std::make_unique<SimBackend>(setup, plant_clock_);
   period_s_ = robot_->period_s();
   if (!robot_->configure() || !robot_->activate()) {
     throw std::invalid_argument(std::string("the simulated robot could not be brought up: ") + robot_->error());
@@ -254,7 +253,10 @@ void SimServer::tick(int plant_periods) noexcept {
   } else {
     const int n = std::clamp(plant_periods, 1, options_.max_catch_up_ticks);
     robot_->write(cmd);
-    for (int k = 0; k < n; ++k) robot_->read(&m);
+    for (int k = 0; k < n; ++k) {
+      plant_clock_.sleep_until_ns(plant_clock_.now_ns() + period_ns(period_s_));
+      robot_->read(&m);
+    }
     bump(counters_.plant_steps, static_cast<std::uint64_t>(n));
     if (n > 1) bump(counters_.late_ticks);
   }

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <stdexcept>
 
 #include "softankle/control/allocation.hpp"
@@ -17,7 +18,7 @@ constexpr const char* kFaultNames[kFaultCodeCount] = {
     "nonfinite-command", "comm-watchdog", "loop-overrun", "sensor-spike",          "sensor-stuck",
     "fk-disagreement", "sensor-drift",  "angle-limit",     "velocity-limit",        "reference-limit",
     "pressure-limit", "force-limit",    "supply-low",      "pressure-tracking",     "torque-budget",
-    "tracking-error", "command-rate"};
+    "tracking-error", "command-rate", "record-failure"};
 
 constexpr const char* kAxisName[2] = {"theta", "phi"};
 constexpr const char* kAxisFkName[2] = {"theta_fk", "phi_fk"};
@@ -479,6 +480,10 @@ void Supervisor::evaluate(const SupervisorInput& in, double dt, bool fresh, Trip
   const bool ref_finite = in.ref.q.allFinite() && in.ref.qd.allFinite() && in.ref.qdd.allFinite();
   if (!ref_finite) raise(first, FaultCode::kNonFiniteReference, "reference", 0.0, 0.0);
   if (!finite_command(in.ctrl)) raise(first, FaultCode::kNonFiniteCommand, "controller_output", 0.0, 0.0);
+  if (!in.record_ok) {
+    report_.active |= fault_bit(FaultCode::kRecordFailure);
+    raise(first, FaultCode::kRecordFailure, "record", 0.0, 0.0);
+  }
 
   // Communication: frames lost, stale, late or out of order.
   if (!fresh) report_.active |= fault_bit(FaultCode::kCommWatchdog);
@@ -662,6 +667,12 @@ ValveCommand Supervisor::check(const SupervisorInput& in, SupervisorReport* repo
     fault_t_s_ = in.t_s;
     report_.detect_t_s = in.t_s;
     report_.detect_cycle = cycle_;
+    if (first.signal != nullptr && first.signal[0] != '\0') {
+      std::snprintf(text_, sizeof text_, "%s %s=%.6g limit=%.6g", to_string(first.code), first.signal, first.value,
+                    first.limit);
+    } else {
+      std::snprintf(text_, sizeof text_, "%s", to_string(first.code));
+    }
   }
 
   if (state_ == SafetyState::kRampDown) {
@@ -726,6 +737,7 @@ bool Supervisor::acknowledge() noexcept {
   state_ = SafetyState::kOk;
   fault_ = FaultCode::kNone;
   latched_ = Trip{};
+  text_[0] = '\0';
   reset(last_);
   // The valves were vented: the output restarts from 0 V (and rises at the rate limit).
   last_out_.setZero();

@@ -358,8 +358,10 @@ void Plant::step(const ValveCommand& cmd) noexcept {
     }
   }
   state_.x = unpack(x);
-  state_.t_s += period;
   ++state_.step;
+  // The time of the k-th step is k periods (one rounding), not a sum of periods: a sum drifts below k T by a few
+  // ulps, enough to put an event that starts at a whole time (a sensor fault at 3 s) one period late.
+  state_.t_s = static_cast<double>(state_.step) * period;
   update_outputs(&in);
 }
 

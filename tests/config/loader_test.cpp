@@ -34,11 +34,11 @@ std::string read_text(const std::string& path) {
 std::vector<Problem> problems_of(const std::function<void()>& load) {
   try {
     load();
-  } catch (const ConfigError& e) {
+  } catch (const Error& e) {
     EXPECT_FALSE(e.problems().empty());
     return e.problems();
   }
-  ADD_FAILURE() << "expected a ConfigError";
+  ADD_FAILURE() << "expected a Error";
   return {};
 }
 
@@ -623,8 +623,8 @@ TEST_F(ConfigLoader, SeveralProblemsAreAllReportedAtOnce) {
                                       {"pulley_mu: 0.1 ", "pulley_mu: lots "},
                                       {"goniometer_bits: 12 ", "goniometer_bitz: 12 "},
                                       {"dead_time_s: [0.038", "dead_time_s: [.nan"}}));
-    FAIL() << "expected a ConfigError";
-  } catch (const ConfigError& e) {
+    FAIL() << "expected a Error";
+  } catch (const Error& e) {
     const std::vector<Problem>& p = e.problems();
     ASSERT_EQ(p.size(), 5u) << e.what();  // the typo is both unknown and missing
     for (const char* key : {"body.mass_kg", "effects.pulley_mu", "sensors.goniometer_bits",
@@ -693,7 +693,7 @@ TEST(ConfigProblem, MessageFormats) {
             "robot.yaml: body.mass_kg is missing: expected a number in (0, 100]");
   EXPECT_EQ((Problem{"x.yaml", "", "no such file", "an existing YAML file", 0}).message(),
             "x.yaml: no such file: expected an existing YAML file");
-  const ConfigError e({{"a.yaml", "k", "1", "2", 3}, {"a.yaml", "j", "", "a flag", 0}});
+  const Error e({{"a.yaml", "k", "1", "2", 3}, {"a.yaml", "j", "", "a flag", 0}});
   EXPECT_STREQ(e.what(), "a.yaml:3: k = 1: expected 2\na.yaml: j is missing: expected a flag");
   EXPECT_EQ(e.problems().size(), 2u);
 }

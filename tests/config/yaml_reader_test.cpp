@@ -185,8 +185,8 @@ TEST(YamlReader, UnknownKeysSuggestTheNearestAcceptedKey) {
   r.number_or(sec, "length_m", any_finite(), 0.0);
   try {
     r.throw_if_problems();
-    FAIL() << "expected a ConfigError";
-  } catch (const ConfigError& e) {
+    FAIL() << "expected a Error";
+  } catch (const Error& e) {
     ASSERT_EQ(e.problems().size(), 2u) << e.what();
     const Problem* typo = find_key(r, "sec.lenght_m");
     ASSERT_NE(typo, nullptr);

@@ -157,9 +157,9 @@ TEST(Factory, AGainViolatingEq47IsAConfigErrorNamingTheGain) {
   try {
     load_controller_config(path);
     FAIL() << "accepted";
-  } catch (const config::ConfigError& e) {
+  } catch (const softankle::Error& e) {
     ASSERT_EQ(e.problems().size(), 1u) << e.what();
-    const config::Problem& p = e.problems()[0];
+    const softankle::Problem& p = e.problems()[0];
     EXPECT_EQ(p.key, "gains.h[0]");
     EXPECT_EQ(p.value, "0.02");
     EXPECT_NE(p.expected.find("eq. 47"), std::string::npos) << p.expected;
@@ -173,7 +173,7 @@ TEST(Factory, AGainViolatingEq47IsAConfigErrorNamingTheGain) {
   try {
     load_controller_config(temp_file(text, "many"));
     FAIL() << "accepted";
-  } catch (const config::ConfigError& e) {
+  } catch (const softankle::Error& e) {
     const std::string what = e.what();
     EXPECT_NE(what.find("gains.c1[1]"), std::string::npos) << what;
     EXPECT_NE(what.find("observer.xi2[1]"), std::string::npos) << what;
@@ -194,8 +194,8 @@ TEST(Factory, GainsCheckListsEveryConditionWithoutThrowingOnViolations) {
     EXPECT_NEAR(g.value, 0.02 * (4.0 + 6.0) - 0.25, 1e-12);
   }
   EXPECT_EQ(failing, 1);
-  EXPECT_THROW(gains_check(temp_file(read(shipped("pid")) + "kp: 1\n", "unknown")), config::ConfigError);
-  EXPECT_THROW(gains_check("/nonexistent/bs-smc.yaml"), config::ConfigError);
+  EXPECT_THROW(gains_check(temp_file(read(shipped("pid")) + "kp: 1\n", "unknown")), softankle::Error);
+  EXPECT_THROW(gains_check("/nonexistent/bs-smc.yaml"), softankle::Error);
   EXPECT_FALSE(gains_check(shipped("actuator-pid")).empty());
 }
 

@@ -90,20 +90,20 @@ Vec2 deg2(double a, double b) { return Vec2(deg2rad(a), deg2rad(b)); }
 bool contains(const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; }
 
 /// Loads text that must fail; returns the error (fails the test if nothing is thrown).
-TrajectoryError load_fails(const std::string& text, const CsvOptions& opts = {}) {
+Error load_fails(const std::string& text, const CsvOptions& opts = {}) {
   try {
     Trajectory::from_csv_text(text, "bad.csv", kRom, opts);
-  } catch (const TrajectoryError& e) {
+  } catch (const Error& e) {
     return e;
   }
   ADD_FAILURE() << "no error for:\n" << text;
-  return TrajectoryError({});
+  return Error(std::vector<Problem>{});
 }
 
 /// The problem of the error at the given row, or nullptr.
-const TrajectoryProblem* at_row(const TrajectoryError& e, int row) {
-  for (const TrajectoryProblem& p : e.problems())
-    if (p.row == row) return &p;
+const Problem* at_row(const Error& e, int row) {
+  for (const Problem& p : e.problems())
+    if (p.line == row) return &p;
   return nullptr;
 }
 
@@ -356,9 +356,9 @@ TEST(TrajectoryApproach, ZeroLengthRemovesItAndBadLengthsThrow) {
   EXPECT_DOUBLE_EQ(tr.approach_s(), 0.0);
   EXPECT_DOUBLE_EQ(tr.duration_s(), 40.0);
   EXPECT_EQ(tr.evaluate(1.0).q, base.evaluate(1.0).q);
-  EXPECT_THROW(base.with_approach(Vec2::Zero(), -1.0), TrajectoryError);
-  EXPECT_THROW(base.with_approach(Vec2::Zero(), std::nan("")), TrajectoryError);
-  EXPECT_THROW(base.with_approach(Vec2(std::nan(""), 0.0), 1.0), TrajectoryError);
+  EXPECT_THROW(base.with_approach(Vec2::Zero(), -1.0), Error);
+  EXPECT_THROW(base.with_approach(Vec2::Zero(), std::nan("")), Error);
+  EXPECT_THROW(base.with_approach(Vec2(std::nan(""), 0.0), 1.0), Error);
 }
 
 // ---------------------------------------------------------------------------------------------------------------
@@ -368,7 +368,7 @@ TEST(Trajectory, FactoriesRejectBadParametersNamingTheField) {
   auto message_of = [](auto&& make) -> std::string {
     try {
       make();
-    } catch (const TrajectoryError& e) {
+    } catch (const Error& e) {
       return e.what();
     }
     return "";
@@ -391,14 +391,14 @@ TEST(Trajectory, FactoriesRejectBadParametersNamingTheField) {
   try {
     Trajectory::dorsi_plantarflexion(ex);
     ADD_FAILURE() << "no error";
-  } catch (const TrajectoryError& e) {
+  } catch (const Error& e) {
     EXPECT_EQ(e.problems().size(), 2u);  // every problem at once
   }
   CircumductionParams c;
   c.radius_rad[0] = -0.1;
-  EXPECT_THROW(Trajectory::circumduction(c), TrajectoryError);
-  EXPECT_THROW(Trajectory::from_samples({0.0, 0.0}, {Vec2::Zero(), Vec2::Zero()}), TrajectoryError);
-  EXPECT_THROW(Trajectory::from_samples({0.0}, {Vec2::Zero()}), TrajectoryError);
+  EXPECT_THROW(Trajectory::circumduction(c), Error);
+  EXPECT_THROW(Trajectory::from_samples({0.0, 0.0}, {Vec2::Zero(), Vec2::Zero()}), Error);
+  EXPECT_THROW(Trajectory::from_samples({0.0}, {Vec2::Zero()}), Error);
   EXPECT_NO_THROW(Trajectory::sine({}));
 }
 
@@ -475,41 +475,41 @@ TEST(TrajectoryCsv, ExtraColumnsCommentsAndColumnOrderAreAccepted) {
 }
 
 TEST(TrajectoryCsv, MissingHeaderIsNamed) {
-  const TrajectoryError e = load_fails("0.00,0,0\n0.01,0,0\n0.02,0,0\n");
+  const Error e = load_fails("0.00,0,0\n0.01,0,0\n0.02,0,0\n");
   ASSERT_EQ(e.problems().size(), 1u);
-  EXPECT_EQ(e.problems()[0].row, 1);
+  EXPECT_EQ(e.problems()[0].line, 1);
   EXPECT_TRUE(contains(e.what(), "bad.csv:1")) << e.what();
   EXPECT_TRUE(contains(e.what(), "missing header")) << e.what();
-  const TrajectoryError e2 = load_fails("t_s,theta_rad,phi_deg\n0.00,0,0\n0.01,0,0\n");
+  const Error e2 = load_fails("t_s,theta_rad,phi_deg\n0.00,0,0\n0.01,0,0\n");
   EXPECT_TRUE(contains(e2.what(), "theta_deg: missing column (found 'theta_rad'")) << e2.what();
 }
 
 TEST(TrajectoryCsv, NonNumericCellIsNamedWithRowColumnAndValue) {
-  const TrajectoryError e = load_fails("t_s,theta_deg,phi_deg\n0.00,0,0\n0.01,abc,0\n0.02,0,nan\n0.03,0,0\n");
-  const TrajectoryProblem* p = at_row(e, 3);
+  const Error e = load_fails("t_s,theta_deg,phi_deg\n0.00,0,0\n0.01,abc,0\n0.02,0,nan\n0.03,0,0\n");
+  const Problem* p = at_row(e, 3);
   ASSERT_NE(p, nullptr) << e.what();
-  EXPECT_EQ(p->column, "theta_deg");
+  EXPECT_EQ(p->key, "theta_deg");
   EXPECT_TRUE(contains(p->message(), "bad.csv:3: theta_deg = 'abc': not a number")) << p->message();
-  const TrajectoryProblem* q = at_row(e, 4);
+  const Problem* q = at_row(e, 4);
   ASSERT_NE(q, nullptr) << e.what();
   EXPECT_TRUE(contains(q->message(), "phi_deg = 'nan': not a finite number")) << q->message();
   EXPECT_EQ(e.problems().size(), 2u) << e.what();  // the bad rows do not cascade into time problems
 }
 
 TEST(TrajectoryCsv, NonMonotoneTimeIsNamed) {
-  const TrajectoryError e = load_fails("t_s,theta_deg,phi_deg\n0.00,0,0\n0.01,0,0\n0.02,0,0\n0.02,0,0\n0.04,0,0\n");
-  const TrajectoryProblem* p = at_row(e, 5);
+  const Error e = load_fails("t_s,theta_deg,phi_deg\n0.00,0,0\n0.01,0,0\n0.02,0,0\n0.02,0,0\n0.04,0,0\n");
+  const Problem* p = at_row(e, 5);
   ASSERT_NE(p, nullptr) << e.what();
-  EXPECT_EQ(p->column, "t_s");
+  EXPECT_EQ(p->key, "t_s");
   EXPECT_EQ(p->value, "0.02");
   EXPECT_TRUE(contains(p->issue, "not strictly increasing")) << p->message();
   EXPECT_TRUE(contains(p->expected, "> 0.02 s")) << p->message();
 }
 
 TEST(TrajectoryCsv, IrregularRateIsNamed) {
-  const TrajectoryError e =
+  const Error e =
       load_fails("t_s,theta_deg,phi_deg\n0.00,0,0\n0.01,0,0\n0.02,0,0\n0.035,0,0\n0.045,0,0\n0.055,0,0\n");
-  const TrajectoryProblem* p = at_row(e, 5);
+  const Problem* p = at_row(e, 5);
   ASSERT_NE(p, nullptr) << e.what();
   EXPECT_EQ(p->value, "0.035");
   EXPECT_TRUE(contains(p->issue, "irregular rate: time step 0.015 s")) << p->message();
@@ -519,38 +519,38 @@ TEST(TrajectoryCsv, IrregularRateIsNamed) {
 
 TEST(TrajectoryCsv, RateOutOfRangeIsNamed) {
   // One row per second: 1 Hz, below the 10 Hz minimum (e.g. times written in the wrong unit).
-  const TrajectoryError e = load_fails("t_s,theta_deg,phi_deg\n0,0,0\n1,0,0\n2,0,0\n");
+  const Error e = load_fails("t_s,theta_deg,phi_deg\n0,0,0\n1,0,0\n2,0,0\n");
   ASSERT_EQ(e.problems().size(), 1u) << e.what();
   EXPECT_TRUE(contains(e.what(),
-                       "t_s = 1 Hz (median time step 1 s): sample rate out of range; accepted: [10, 10000] Hz"))
+                       "t_s = 1 Hz (median time step 1 s): sample rate out of range; expected [10, 10000] Hz"))
       << e.what();
 }
 
 TEST(TrajectoryCsv, AngleOutOfRangeIsNamedWithTheAcceptedRange) {
-  const TrajectoryError e = load_fails("t_s,theta_deg,phi_deg\n0.00,34.99,0\n0.01,35.01,0\n0.02,34.99,-20.5\n",
+  const Error e = load_fails("t_s,theta_deg,phi_deg\n0.00,34.99,0\n0.01,35.01,0\n0.02,34.99,-20.5\n",
                                        {.max_speed_rad_s = 100.0, .max_acceleration_rad_s2 = 1e6});
-  const TrajectoryProblem* p = at_row(e, 3);
+  const Problem* p = at_row(e, 3);
   ASSERT_NE(p, nullptr) << e.what();
-  EXPECT_EQ(p->column, "theta_deg");
+  EXPECT_EQ(p->key, "theta_deg");
   EXPECT_EQ(p->value, "35.01");
   EXPECT_TRUE(contains(p->expected, "[-15, 35] deg")) << p->message();
   bool phi_named = false;
-  for (const TrajectoryProblem& q : e.problems())
-    phi_named |= q.row == 4 && q.column == "phi_deg" && q.value == "-20.5" && contains(q.expected, "[-20, 50] deg");
+  for (const Problem& q : e.problems())
+    phi_named |= q.line == 4 && q.key == "phi_deg" && q.value == "-20.5" && contains(q.expected, "[-20, 50] deg");
   EXPECT_TRUE(phi_named) << e.what();
   // The margin shrinks the accepted range.
-  const TrajectoryError m =
+  const Error m =
       load_fails("t_s,theta_deg,phi_deg\n0.00,33.5,0\n0.01,33.5,0\n", {.rom_margin_rad = deg2rad(2)});
   EXPECT_TRUE(contains(m.what(), "[-13, 33] deg")) << m.what();
 }
 
 TEST(TrajectoryCsv, JumpIsNamedWithRowAndValue) {
-  const TrajectoryError e =
+  const Error e =
       load_fails("t_s,theta_deg,phi_deg\n0.00,0,1\n0.01,0,1\n0.02,0,1\n0.03,0,6\n0.04,0,6\n0.05,0,6\n");
   ASSERT_EQ(e.problems().size(), 1u) << e.what();  // no acceleration problems cascade from the jump
-  const TrajectoryProblem& p = e.problems()[0];
-  EXPECT_EQ(p.row, 5);
-  EXPECT_EQ(p.column, "phi_deg");
+  const Problem& p = e.problems()[0];
+  EXPECT_EQ(p.line, 5);
+  EXPECT_EQ(p.key, "phi_deg");
   EXPECT_EQ(p.value, "6");
   EXPECT_TRUE(contains(p.issue, "jump of 5 deg")) << p.message();
   EXPECT_TRUE(contains(p.expected, "max speed 114.592 deg/s")) << p.message();
@@ -558,37 +558,37 @@ TEST(TrajectoryCsv, JumpIsNamedWithRowAndValue) {
 
 TEST(TrajectoryCsv, AccelerationLimitIsChecked) {
   // A kink: 0.5 deg per row then flat (50 deg/s -> 0 in 0.01 s = 5000 deg/s^2 > 40 rad/s^2 = 2292 deg/s^2).
-  const TrajectoryError e = load_fails("t_s,theta_deg,phi_deg\n0.00,0,0\n0.01,0.5,0\n0.02,1.0,0\n0.03,1.0,0\n");
-  const TrajectoryProblem* p = at_row(e, 4);
+  const Error e = load_fails("t_s,theta_deg,phi_deg\n0.00,0,0\n0.01,0.5,0\n0.02,1.0,0\n0.03,1.0,0\n");
+  const Problem* p = at_row(e, 4);
   ASSERT_NE(p, nullptr) << e.what();
-  EXPECT_EQ(p->column, "theta_deg");
+  EXPECT_EQ(p->key, "theta_deg");
   EXPECT_TRUE(contains(p->issue, "acceleration -5000 deg/s^2")) << p->message();
 }
 
 TEST(TrajectoryCsv, OtherBadFilesGiveClearErrors) {
   EXPECT_TRUE(contains(load_fails("").what(), "the file is empty"));
   EXPECT_TRUE(contains(load_fails("t_s,theta_deg,phi_deg\n0,0,0\n").what(), "too few data rows"));
-  const TrajectoryError cells = load_fails("t_s,theta_deg,phi_deg\n0.00,0,0\n0.01,0\n0.02,0,0\n");
+  const Error cells = load_fails("t_s,theta_deg,phi_deg\n0.00,0,0\n0.01,0\n0.02,0,0\n");
   ASSERT_NE(at_row(cells, 3), nullptr) << cells.what();
   EXPECT_TRUE(contains(at_row(cells, 3)->issue, "2 cell(s), the header has 3"));
   EXPECT_TRUE(contains(load_fails("t_s,t_s,theta_deg,phi_deg\n0,0,0,0\n").what(), "column named twice"));
   try {
     Trajectory::from_csv("/nonexistent/dir/traj.csv", kRom);
     ADD_FAILURE() << "no error";
-  } catch (const TrajectoryError& e) {
+  } catch (const Error& e) {
     EXPECT_TRUE(contains(e.what(), "/nonexistent/dir/traj.csv: cannot open the file")) << e.what();
   }
   EXPECT_THROW(Trajectory::from_csv_text(good_csv(), "o.csv", kRom, {.min_rate_hz = 100.0, .max_rate_hz = 50.0}),
-               TrajectoryError);
+               Error);
 }
 
 TEST(TrajectoryCsv, ManyProblemsAreAllCountedButWhatIsBounded) {
   std::string text = "t_s,theta_deg,phi_deg\n";
   for (int k = 0; k < 500; ++k) text += std::to_string(0.01 * k) + ",x,0\n";
-  const TrajectoryError e = load_fails(text);
+  const Error e = load_fails(text);
   EXPECT_LE(e.problems().size(), 201u);
   EXPECT_TRUE(contains(e.problems().back().issue, "further problem(s) not listed")) << e.problems().back().message();
-  EXPECT_TRUE(contains(e.what(), "more problem(s)"));
+  EXPECT_TRUE(contains(e.what(), "... and "));
 }
 
 // ---------------------------------------------------------------------------------------------------------------
@@ -639,11 +639,11 @@ TEST(TrajectoryChecks, RangeOfMotionFindsTheFirstViolation) {
   try {
     require_safe(tr, kRom);
     ADD_FAILURE() << "no error";
-  } catch (const TrajectoryError& e) {
+  } catch (const Error& e) {
     EXPECT_TRUE(contains(e.what(), "eversion")) << e.what();
   }
-  EXPECT_THROW(check_range_of_motion(tr, kRom, 0.0, 0.0), TrajectoryError);
-  EXPECT_THROW(check_range_of_motion(tr, kRom, -0.1, dt), TrajectoryError);
+  EXPECT_THROW(check_range_of_motion(tr, kRom, 0.0, 0.0), Error);
+  EXPECT_THROW(check_range_of_motion(tr, kRom, -0.1, dt), Error);
 }
 
 TEST(TrajectoryChecks, ApproachOvershootIsCaught) {
@@ -687,7 +687,7 @@ TEST(TrajectoryChecks, SpeedAndAccelerationLimits) {
   try {
     require_safe(tr, kRom, {.motion = {.max_speed_rad_s = 1.0, .max_acceleration_rad_s2 = 6.0}});
     ADD_FAILURE() << "no error";
-  } catch (const TrajectoryError& e) {
+  } catch (const Error& e) {
     EXPECT_EQ(e.problems().size(), 1u) << e.what();  // one problem per failed check; speed is the first found
     EXPECT_TRUE(contains(e.what(), "speed")) << e.what();
   }

@@ -6,6 +6,8 @@
 #include <cmath>
 #include <vector>
 
+#include "softankle/core/types.hpp"
+
 using namespace softankle;
 using namespace softankle::experiment;
 
@@ -30,13 +32,14 @@ TEST(ExperimentMetrics, ErrorStatsByHand) {
 }
 
 TEST(ExperimentMetrics, TrackingMetricsUseTheWindowAndTheUnits) {
-  std::vector<sim::LogRow> rows(4);
+  std::vector<runtime::LogRecord> rows(4);
   for (std::size_t k = 0; k < rows.size(); ++k) {
     rows[k].t_s = static_cast<double>(k);
-    rows[k].q_desired = Vec2(0.0, 0.0);
-    rows[k].q_measured = Vec2(deg2rad(1.0), -deg2rad(2.0)) * static_cast<double>(k);  // 0, 1, 2, 3 deg (theta)
-    rows[k].x_desired = Vec3(0.01, 0.0, 0.0);
-    rows[k].x_measured = Vec3(0.01 + 0.001 * static_cast<double>(k), 0.0, -0.002);
+    const double kk = static_cast<double>(k);
+    rows[k].q_d = {0.0, 0.0};
+    rows[k].q = {deg2rad(1.0) * kk, -deg2rad(2.0) * kk};  // 0, 1, 2, 3 deg (theta)
+    rows[k].x_d = {0.01, 0.0, 0.0};
+    rows[k].x = {0.01 + 0.001 * kk, 0.0, -0.002};
   }
   const TrackingMetrics m = tracking_metrics(rows, 1.0, 3.0);  // rows 1 and 2 only
   EXPECT_EQ(m.samples, 2u);
@@ -50,12 +53,47 @@ TEST(ExperimentMetrics, TrackingMetricsUseTheWindowAndTheUnits) {
   EXPECT_EQ(m.actuator_me_mm[1], 0.0);
 }
 
+TEST(ExperimentMetrics, TheSinkOnTheFlyGivesTheSameFiguresAndLeavesOutWhatTheControllerDidNotDrive) {
+  std::vector<runtime::LogRecord> rows(2000);
+  for (std::size_t k = 0; k < rows.size(); ++k) {
+    const double t = 1e-3 * static_cast<double>(k);
+    rows[k].t_s = t;
+    rows[k].q_d = {0.1 * std::sin(t), 0.1 * std::cos(t)};
+    rows[k].q = {0.1 * std::sin(t - 0.01), 0.1 * std::cos(t - 0.02)};
+    rows[k].x_d = {0.01 * std::sin(3 * t), 0.0, 0.002};
+    rows[k].x = {0.01 * std::sin(3 * t - 0.05), 0.0001, 0.002};
+  }
+  // Cycles the controller did not drive: a ramp-down and the stop, with errors that would dominate.
+  for (std::size_t k = 1500; k < 1700; ++k) {
+    rows[k].safety_state = 1;
+    rows[k].q[0] = 1.0;
+  }
+  for (std::size_t k = 1900; k < 2000; ++k) {
+    rows[k].loop_flags = runtime::kLoopFlagStopping;
+    rows[k].x[0] = 1.0;
+  }
+  TrackingMetricsSink sink(0.2, 2.5);
+  for (const auto& r : rows) sink.record(r);
+  const TrackingMetrics a = sink.metrics();
+  const TrackingMetrics b = tracking_metrics(rows, 0.2, 2.5);
+  EXPECT_EQ(a.samples, 1300u + 200u) << "0.2-1.5 s and 1.7-1.9 s";
+  EXPECT_EQ(b.samples, a.samples);
+  for (std::size_t i = 0; i < 3; ++i) {
+    EXPECT_EQ(a.actuator_me_mm[i], b.actuator_me_mm[i]);
+    EXPECT_EQ(a.actuator_ae_mm[i], b.actuator_ae_mm[i]);
+    EXPECT_EQ(a.actuator_rmsd_mm[i], b.actuator_rmsd_mm[i]);
+  }
+  EXPECT_LT(a.angle_me_deg[0], 1.0) << "the ramp-down's 1 rad error is not the controller's";
+  EXPECT_LT(a.actuator_me_mm[0], 1.0) << "nor is the stop's";
+  EXPECT_EQ(runtime::controlled_rows(rows).size(), 1500u) << "the rows before the first intervention";
+}
+
 TEST(ExperimentMetrics, DesiredRangeOfThePapersSineIsTwentyDegrees) {
-  std::vector<sim::LogRow> rows;
+  std::vector<runtime::LogRecord> rows;
   for (double t : times(0.0, 12.0, 0.001)) {
-    sim::LogRow r;
+    runtime::LogRecord r;
     r.t_s = t;
-    r.q_desired = Vec2(deg2rad(10.0 * std::sin(2 * kPi * 0.1 * t)), deg2rad(10.0 * std::cos(2 * kPi * 0.1 * t)));
+    r.q_d = {deg2rad(10.0 * std::sin(2 * kPi * 0.1 * t)), deg2rad(10.0 * std::cos(2 * kPi * 0.1 * t))};
     rows.push_back(r);
   }
   const auto range = desired_range_deg(rows, 2.0, 12.0);
@@ -208,16 +246,17 @@ TEST(ExperimentMetrics, HighFrequencyPowerOfTwoSines) {
 }
 
 TEST(ExperimentMetrics, ChatteringIndexSeesABangBangValve) {
-  std::vector<sim::LogRow> smooth, chatter;
+  std::vector<runtime::LogRecord> smooth, chatter;
   for (double tk : times(0.0, 4.0, 0.001)) {
-    sim::LogRow r;
+    runtime::LogRecord r;
     r.t_s = tk;
-    r.control.command.voltage_v = Vec3::Constant(2.0 + 0.5 * std::sin(2 * kPi * 0.1 * tk));
-    r.control.pressure_cmd_pa = Vec3::Constant(bar2pa(2.0 + 0.5 * std::sin(2 * kPi * 0.1 * tk)));
+    const double u = 2.0 + 0.5 * std::sin(2 * kPi * 0.1 * tk);
+    r.u_ctrl = {u, u, u};
+    r.p_cmd = {bar2pa(u), bar2pa(u), bar2pa(u)};
     smooth.push_back(r);
     const double sw = (static_cast<long>(std::llround(tk / 0.001)) % 2 == 0) ? 0.05 : -0.05;
-    r.control.command.voltage_v += Vec3::Constant(sw);
-    r.control.pressure_cmd_pa += Vec3::Constant(bar2pa(sw));
+    r.u_ctrl = {u + sw, u + sw, u + sw};
+    r.p_cmd = {bar2pa(u + sw), bar2pa(u + sw), bar2pa(u + sw)};
     chatter.push_back(r);
   }
   const ChatteringIndex a = chattering_index(smooth, 1.0, 4.0);

@@ -4,8 +4,11 @@
 // errors grow). No test here encodes a figure of the paper that is withheld.
 #include "softankle/experiment/reproduce.hpp"
 
+#include "softankle/config/loader.hpp"
+
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <cstdio>
@@ -86,7 +89,8 @@ void expect_finite(const nlohmann::json& j, const std::string& path, int* number
     ++*numbers;
     EXPECT_TRUE(std::isfinite(j.get<double>())) << path;
   } else if (j.is_null()) {
-    EXPECT_NE(path.find("/changes/"), std::string::npos) << "null at " << path;
+    EXPECT_TRUE(path.find("/changes/") != std::string::npos || path.find("/supervisor/") != std::string::npos)
+        << "null at " << path;
   }
 }
 
@@ -98,13 +102,13 @@ double mean_abs_angle_error(const nlohmann::json& m) {
 
 TEST(Reproduce, ShippedScenariosAreTheProtocolsDefaults) {
   const Protocol p;
-  expect_same(sim::load_scenario(scenario_file("step")), make_scenario(Experiment::kStep, p));
-  expect_same(sim::load_scenario(scenario_file("sine-no-subject")), make_scenario(Experiment::kSineNoSubject, p));
+  expect_same(config::load_scenario(scenario_file("step")), make_scenario(Experiment::kStep, p));
+  expect_same(config::load_scenario(scenario_file("sine-no-subject")), make_scenario(Experiment::kSineNoSubject, p));
   for (int s = 1; s <= 5; ++s) {
-    expect_same(sim::load_scenario(scenario_file("sine-subject-" + std::to_string(s))),
+    expect_same(config::load_scenario(scenario_file("sine-subject-" + std::to_string(s))),
                 make_scenario(Experiment::kSineSubject, p, s));
   }
-  expect_same(sim::load_scenario(scenario_file("disturbance")), make_scenario(Experiment::kDisturbance, p));
+  expect_same(config::load_scenario(scenario_file("disturbance")), make_scenario(Experiment::kDisturbance, p));
 }
 
 TEST(Reproduce, SineRunsEvaluateWholePeriodsAfterTheApproach) {
@@ -122,7 +126,7 @@ TEST(Reproduce, SineRunsEvaluateWholePeriodsAfterTheApproach) {
 TEST(Reproduce, ResistanceStartsAtTheCrestAndHoldsTheToeBack) {
   const Protocol p;
   const sim::Scenario sc = make_scenario(Experiment::kDisturbance, p);
-  const control::Trajectory tr = make_trajectory(sc, model::RangeOfMotion{});
+  const control::Trajectory tr = runtime::make_trajectory(sc, model::RangeOfMotion{});
   ASSERT_EQ(sc.resistance.size(), 3u);  // phase i has none
   const double forces[] = {10.0, 30.0, 30.0}, durations[] = {2.0, 2.0, 3.0};
   for (std::size_t k = 0; k < sc.resistance.size(); ++k) {
@@ -226,8 +230,19 @@ TEST(Reproduce, ShortenedReproductionWritesItsFilesAndHoldsThePhysics) {
     ASSERT_TRUE(fs::exists(r.report_path));
     ASSERT_TRUE(fs::exists(r.summary_path));
     EXPECT_EQ(read_text(r.summary_path), read_text(o.json_path));
+    const std::string report_text = read_text(r.report_path);
     for (const auto& run : r.runs) {
-      EXPECT_FALSE(run.aborted) << run.name << " " << run.controller << ": " << run.abort_reason;
+      // Every run goes through the supervisor. BS-SMC's all run to the end; where the supervisor stopped one (ABS-SMC
+      // letting go of a held 30 N swings the platform past the speed limit), the report and the summary say so.
+      if (run.controller == "bs-smc") EXPECT_TRUE(run.completed) << run.name << ": " << run.supervisor.text;
+      if (!run.completed) {
+        EXPECT_TRUE(run.supervisor.stopped());
+        EXPECT_NE(report_text.find("| " + run.name + " † | " + run.controller), std::string::npos) << run.name;
+        EXPECT_NE(report_text.find("**stopped the run** at"), std::string::npos);
+        EXPECT_TRUE(std::any_of(r.warnings.begin(), r.warnings.end(), [&](const std::string& w) {
+          return w.find(run.name + " with " + run.controller + ": the supervisor stopped the run") == 0;
+        }));
+      }
       ASSERT_FALSE(run.log_path.empty());
       const fs::path log = fs::path(o.out_dir) / run.log_path;
       ASSERT_TRUE(fs::exists(log)) << log;
@@ -393,7 +408,7 @@ TEST(Reproduce, AFailingRunNamesItself) {
   o.figures = false;
   o.write_logs = false;
   o.out_dir = temp_dir("fail").string();
-  const ControllerMaker broken = [](const std::string& n, const std::string&, const sim::RunSetup&)
+  const runtime::ControllerMaker broken = [](const std::string& n, const std::string&, const sim::RunSetup&)
       -> std::unique_ptr<control::Controller> { throw std::runtime_error("no controller " + n); };
   try {
     reproduce(o, broken);

@@ -165,12 +165,12 @@ TEST(Lifecycle, ReadsCountStaleSamplesAndHoldTheLast) {
   EXPECT_EQ(hw.reads, 0);
   ASSERT_TRUE(hw.configure());
   ASSERT_TRUE(hw.read(&m));
-  EXPECT_EQ(m.angles_rad[0], 1.0);
+  EXPECT_EQ(m.sequence, 1u);
   EXPECT_EQ(hw.health().lost_cycles, 0u);
   hw.fresh = false;
   EXPECT_FALSE(hw.read(&m));
   EXPECT_FALSE(hw.read(&m));
-  EXPECT_EQ(m.angles_rad[0], 1.0) << "the last sample is held";
+  EXPECT_EQ(m.sequence, 1u) << "the last sample is held";
   EXPECT_EQ(hw.health().lost_cycles, 2u);
   EXPECT_EQ(hw.health().stale_reads, 3u);
   hw.fresh = true;
@@ -182,19 +182,22 @@ TEST(Lifecycle, ReadsCountStaleSamplesAndHoldTheLast) {
 double mean_pressure(const SimBackend& hw) { return hw.plant().state().x.pressure_pa.mean(); }
 
 TEST(Lifecycle, SimulatedRobotMovesOnlyWhenActive) {
-  SimBackend hw(testing::make_setup(3));
+  SimulatedClock clock;
+  SimBackend hw(testing::make_setup(3), clock);
   Measurements m;
   ASSERT_TRUE(hw.configure());
   const double p_start = mean_pressure(hw);  // pretension pressures of the reset pose
   ASSERT_GT(p_start, 0.3e5);
   const ValveCommand high = live(2.5);  // about 4.5 bar
   for (int k = 0; k < 600; ++k) {
+    clock.sleep_until_ns(clock.now_ns() + period_ns(hw.period_s()));
     hw.read(&m);
     hw.write(high);
   }
   EXPECT_LT(mean_pressure(hw), 0.1 * p_start) << "configured: vented, the muscles empty";
   ASSERT_TRUE(hw.activate());
   for (int k = 0; k < 1500; ++k) {
+    clock.sleep_until_ns(clock.now_ns() + period_ns(hw.period_s()));
     hw.read(&m);
     hw.write(high);
   }
@@ -203,12 +206,14 @@ TEST(Lifecycle, SimulatedRobotMovesOnlyWhenActive) {
   EXPECT_NEAR(m.pressure_pa.mean(), p_active, 0.2e5) << "and the pressure monitors see it";
   hw.fault("test");
   for (int k = 0; k < 600; ++k) {
+    clock.sleep_until_ns(clock.now_ns() + period_ns(hw.period_s()));
     hw.read(&m);
     hw.write(high);
   }
   EXPECT_LT(mean_pressure(hw), 0.1 * p_active) << "faulted: vented although 2.5 V is asked";
   ASSERT_TRUE(hw.acknowledge());
   for (int k = 0; k < 100; ++k) {
+    clock.sleep_until_ns(clock.now_ns() + period_ns(hw.period_s()));
     hw.read(&m);
     hw.write(high);
   }

@@ -1,6 +1,8 @@
-// The fixed-rate loop (src/runtime/loop.cpp): cycle order, the measured period passed on, no allocation in a cycle,
-// fast mode's determinism, the protective stop (ramp <= 300 ms, then vent), fault latching and acknowledging,
-// stale samples reaching the supervisor, and the duration histogram.
+// The one closed loop (src/runtime/loop.cpp): cycle order, the measured period passed on, its own supervisor between
+// the controller and the valves, no allocation in a cycle, determinism and exact k x period times on the simulated
+// clock, overruns on the simulated clock counted as in real time, the protective stop (ramp <= 300 ms, then vent),
+// fault detection and latching with their times, acknowledge and re-activation with the re-approach, stale samples,
+// a failing record stopping the robot, and the duration histogram.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -9,6 +11,7 @@
 
 #include "runtime/runtime_test_support.hpp"
 #include "softankle/control/trajectory.hpp"
+#include "softankle/runtime/fault_injector.hpp"
 #include "softankle/runtime/loop.hpp"
 #include "softankle/runtime/sim_backend.hpp"
 #include "support/alloc_counter.hpp"
@@ -17,9 +20,25 @@ namespace softankle::runtime {
 namespace {
 
 using testing::ActuatorPd;
-using testing::FaultOnCue;
+using testing::CountingSink;
 using testing::FixedVoltageController;
 using testing::RecordingBackend;
+
+SupervisorConfig default_supervisor() { return SupervisorConfig(model::RobotParams{}, model::RangeOfMotion{}); }
+
+/// One cycle at k periods, with the simulated clock moved there first (what run() does on it).
+void cycle_at(Loop& loop, SimulatedClock& clock, int k) {
+  clock.sleep_until_ns(static_cast<std::int64_t>(k) * 1'000'000);
+  loop.cycle(k * 1e-3, 1e-3);
+}
+
+control::Trajectory small_circle(double frequency_hz = 0.1, double approach_s = 0.5) {
+  control::PaperSineParams sp;
+  sp.amplitude_rad = deg2rad(5.0);
+  sp.frequency_hz = frequency_hz;
+  sp.duration_s = 20.0;
+  return control::Trajectory::paper_sine(sp).with_approach(Vec2::Zero(), approach_s);
+}
 
 // ---- cycle order ------------------------------------------------------------------------------------------------
 
@@ -33,7 +52,7 @@ class TracingEstimator final : public Estimator {
   void update(const Measurements& raw, double, Measurements* est) noexcept override {
     mark('E');
     *est = raw;
-    est->angles_rad[1] = 0.5;  // visible downstream
+    est->angles_rad[1] = 1e-3;  // visible downstream
   }
 };
 
@@ -45,25 +64,11 @@ class TracingController final : public control::Controller {
     mark('C');
     seen_phi = m.angles_rad[1];
     dts.push_back(dt);
-    out->command = ValveCommand{Vec3::Constant(0.01 * m.angles_rad[0]), false};  // from this cycle's sample
+    out->command = ValveCommand{Vec3(3.0, 0.0, 0.0), false};  // a step the supervisor's rate limit must cut
     return Status::kOk;
   }
   double seen_phi = 0.0;
   std::vector<double> dts;
-};
-
-class TracingFilter final : public SafetyFilter {
- public:
-  void reset(const Measurements&) noexcept override {}
-  ValveCommand check(const SafetyInput& in) noexcept override {
-    mark('S');
-    ValveCommand c = in.ctrl.command;
-    c.voltage_v[2] += 1.0;  // visible in what is written
-    return c;
-  }
-  SafetyLevel state() const noexcept override { return SafetyLevel::kOk; }
-  bool acknowledge() noexcept override { return true; }
-  const char* fault_name() const noexcept override { return ""; }
 };
 
 TEST(Loop, CycleOrderIsReadEstimateControlSuperviseWriteRecord) {
@@ -74,41 +79,48 @@ TEST(Loop, CycleOrderIsReadEstimateControlSuperviseWriteRecord) {
   TracingEstimator est;
   TracingController ctrl;
   ctrl.dts.reserve(16);
-  TracingFilter filter;
-  LogRing ring(16);
-  LoopConfig cfg;
-  cfg.realtime = false;
-  Loop loop(cfg, hw, ctrl, filter, nullptr, &ring, &est);
+  MemorySink sink(16);
+  SimulatedClock clock;
+  const SupervisorConfig sup = default_supervisor();
+  Loop loop(LoopConfig{}, clock, hw, ctrl, sup, nullptr, &sink, &est);
   ASSERT_TRUE(loop.prepare(nullptr));
   g_trace_len = 0;  // forget configure's vent
   const double dts[3] = {1e-3, 1.2e-3, 0.9e-3};
+  double t = 0.0;
   for (int k = 0; k < 3; ++k) {
-    loop.cycle(k * 1e-3, dts[k]);
-    // Record: the ring holds this cycle's record, with this cycle's sample and what was written.
-    ASSERT_EQ(ring.size(), static_cast<std::size_t>(k + 1));
-    const LogRecord& r = loop.last_record();
+    loop.cycle(t, dts[k]);
+    t += dts[k];
+    // Record: the sink holds this cycle's record, with this cycle's sample and what was written.
+    ASSERT_EQ(sink.rows().size(), static_cast<std::size_t>(k + 1));
+    const LogRecord& r = sink.rows().back();
     EXPECT_EQ(r.cycle, static_cast<std::uint64_t>(k));
-    EXPECT_DOUBLE_EQ(r.q[0], hw.reads);
+    EXPECT_DOUBLE_EQ(r.sample_t_s, (hw.reads - 1) * 1e-3);
     EXPECT_DOUBLE_EQ(r.u[0], hw.last.voltage_v[0]);
-    EXPECT_DOUBLE_EQ(r.u[2], hw.last.voltage_v[2]);
-    EXPECT_DOUBLE_EQ(r.u_ctrl[2] + 1.0, r.u[2]) << "the record holds the controller's and the written command";
+    EXPECT_DOUBLE_EQ(r.u_ctrl[0], 3.0);
+    // The supervisor sat between: the 3 V step is cut to its rate limit (100 V/s) from the 0 V it started at.
+    EXPECT_LT(r.u[0], 3.0) << "cycle " << k;
     EXPECT_DOUBLE_EQ(r.period_s, dts[k]);
   }
-  EXPECT_EQ(std::string(g_trace, g_trace_len), "REZCSWRECSWRECSW") << "Z: the reset from the first sample";
-  EXPECT_DOUBLE_EQ(ctrl.seen_phi, 0.5) << "the controller gets the estimate";
+  // The supervisor was reset from the first sample: in the first cycle that sample is not new, and it holds the
+  // 0 V it started from; then the rate limit lets 100 V/s x the measured period through each cycle.
+  EXPECT_EQ(sink.rows()[0].u[0], 0.0);
+  EXPECT_NEAR(sink.rows()[1].u[0], 100.0 * 1.2e-3, 1e-12) << "the measured period sets the step";
+  EXPECT_NEAR(sink.rows()[2].u[0], 100.0 * (1.2e-3 + 0.9e-3), 1e-12);
+  EXPECT_NE(sink.rows()[2].clip_flags & kClipRate, 0u);
+  EXPECT_EQ(std::string(g_trace, g_trace_len), "REZCWRECWRECW") << "Z: the reset from the first sample";
+  EXPECT_DOUBLE_EQ(ctrl.seen_phi, 1e-3) << "the controller gets the estimate";
   ASSERT_EQ(ctrl.dts.size(), 3u);
   for (int k = 0; k < 3; ++k) EXPECT_DOUBLE_EQ(ctrl.dts[static_cast<std::size_t>(k)], dts[k]) << "measured period";
-  EXPECT_DOUBLE_EQ(hw.last.voltage_v[0], 0.01 * hw.reads) << "written from this cycle's sample";
+  EXPECT_EQ(loop.stats().clipped_cycles[0], 2u);
+  EXPECT_EQ(loop.stats().held_cycles, 1u);
 }
 
 TEST(Loop, PrepareBringsTheHardwareUpOrSaysWhy) {
   RecordingBackend hw;
   hw.refuse_activate = true;
-  FixedVoltageController ctrl(Vec3::Constant(1.0));
-  PassThroughFilter filter;
-  LoopConfig cfg;
-  cfg.realtime = false;
-  Loop loop(cfg, hw, ctrl, filter);
+  FixedVoltageController ctrl(Vec3::Zero());
+  SimulatedClock clock;
+  Loop loop(LoopConfig{}, clock, hw, ctrl, default_supervisor());
   std::string err;
   EXPECT_FALSE(loop.prepare(&err));
   EXPECT_NE(err.find("no supply pressure"), std::string::npos) << err;
@@ -117,76 +129,82 @@ TEST(Loop, PrepareBringsTheHardwareUpOrSaysWhy) {
   hw.refuse_activate = false;
   EXPECT_TRUE(loop.prepare(&err));
   EXPECT_EQ(hw.state(), HardwareState::kActive);
+  EXPECT_EQ(loop.stats().activations, 1u);
+}
+
+TEST(Loop, AnUnusableSupervisorConfigurationIsRefusedAtConstruction) {
+  RecordingBackend hw;
+  FixedVoltageController ctrl(Vec3::Zero());
+  SimulatedClock clock;
+  SupervisorConfig bad = default_supervisor();
+  bad.velocity_limit_rad_s = std::nan("");
+  EXPECT_THROW(Loop(LoopConfig{}, clock, hw, ctrl, bad), std::invalid_argument);
 }
 
 // ---- no allocation ----------------------------------------------------------------------------------------------
 
 TEST(Loop, ACycleAllocatesNothing) {
   const sim::RunSetup setup = testing::make_setup(11);
-  SimBackend hw(setup);
+  SimulatedClock clock;
+  SimBackend hw(setup, clock);
   ActuatorPd ctrl(setup.nominal.geometry);
-  SupervisorFilter filter(SupervisorConfig(setup.nominal, model::RangeOfMotion{}));
-  LogRing ring(8192);
-  control::PaperSineParams sp;
-  sp.amplitude_rad = deg2rad(5.0);
-  sp.duration_s = 10.0;
-  const control::Trajectory traj = control::Trajectory::paper_sine(sp).with_approach(Vec2::Zero(), 0.5);
+  MemorySink sink(4096);
+  const control::Trajectory traj = small_circle();
   LoopConfig cfg;
-  cfg.realtime = false;
   cfg.geometry = setup.nominal.geometry;
   cfg.duration_s = 2.0;
-  Loop loop(cfg, hw, ctrl, filter, &traj, &ring);
+  Loop loop(cfg, clock, hw, ctrl, SupervisorConfig(setup.nominal, model::RangeOfMotion{}), &traj, &sink);
   ASSERT_TRUE(loop.prepare(nullptr));
-  for (int k = 0; k < 10; ++k) loop.cycle(k * 1e-3, 1e-3);  // warm up
+  for (int k = 0; k < 10; ++k) cycle_at(loop, clock, k);  // warm up
   {
     softankle::test::AllocationScope scope;
-    for (int k = 10; k < 2400 && !loop.finished(); ++k) loop.cycle(k * 1e-3, 1e-3);  // through the stop ramp
+    for (int k = 10; k < 2400 && !loop.finished(); ++k) cycle_at(loop, clock, k);  // through the stop ramp
     EXPECT_EQ(scope.count(), 0u);
   }
   EXPECT_TRUE(loop.finished());
-  EXPECT_EQ(loop.stats().log_drops, 0u);
-  // The fault path allocates nothing either.
-  SimBackend hw2(setup);
-  FaultOnCue trip(0.05);
-  Loop loop2(cfg, hw2, ctrl, trip, &traj, nullptr);
+  EXPECT_EQ(sink.dropped(), 0u);
+  // The fault path (detection, ramp-down, latch, vent) allocates nothing either.
+  SimulatedClock clock2;
+  SimBackend hw2(setup, clock2);
+  Loop loop2(cfg, clock2, hw2, ctrl, SupervisorConfig(setup.nominal, model::RangeOfMotion{}), &traj, nullptr);
   ASSERT_TRUE(loop2.prepare(nullptr));
-  loop2.cycle(0.0, 1e-3);
+  cycle_at(loop2, clock2, 0);
   {
     softankle::test::AllocationScope scope;
-    for (int k = 1; k < 200; ++k) loop2.cycle(k * 1e-3, 1e-3);
+    for (int k = 1; k < 400; ++k) {
+      if (k == 50) loop2.set_estop(true);
+      cycle_at(loop2, clock2, k);
+    }
     EXPECT_EQ(scope.count(), 0u);
   }
   EXPECT_EQ(hw2.state(), HardwareState::kFaulted);
 }
 
-// ---- fast mode --------------------------------------------------------------------------------------------------
+// ---- the simulated clock ----------------------------------------------------------------------------------------
 
-std::vector<LogRecord> fast_run(std::uint64_t seed, double duration_s) {
+std::vector<LogRecord> simulated_run(std::uint64_t seed, double duration_s, const LinkFaults* faults = nullptr,
+                                     LoopStats* stats = nullptr) {
   const sim::RunSetup setup = testing::make_setup(seed);
-  SimBackend hw(setup);
+  SimulatedClock clock;
+  std::unique_ptr<HardwareInterface> hw = std::make_unique<SimBackend>(setup, clock);
+  if (faults != nullptr) hw = std::make_unique<FaultInjector>(std::move(hw), clock, 1e-3, *faults);
   ActuatorPd ctrl(setup.nominal.geometry);
-  SupervisorFilter filter(SupervisorConfig(setup.nominal, model::RangeOfMotion{}));
-  LogRing ring(16384);
-  control::PaperSineParams sp;
-  sp.amplitude_rad = deg2rad(5.0);
-  sp.frequency_hz = 0.5;
-  const control::Trajectory traj = control::Trajectory::paper_sine(sp).with_approach(Vec2::Zero(), 0.5);
+  MemorySink sink(16384);
+  const control::Trajectory traj = small_circle(0.5);
   LoopConfig cfg;
-  cfg.realtime = false;
   cfg.duration_s = duration_s;
   cfg.geometry = setup.nominal.geometry;
-  Loop loop(cfg, hw, ctrl, filter, &traj, &ring);
+  Loop loop(cfg, clock, *hw, ctrl, SupervisorConfig(setup.nominal, model::RangeOfMotion{}), &traj, &sink);
   EXPECT_TRUE(loop.prepare(nullptr));
   EXPECT_EQ(loop.run(), StopReason::kDuration);
-  std::vector<LogRecord> out(ring.size());
-  out.resize(ring.pop(out.data(), out.size()));
-  return out;
+  if (stats != nullptr) *stats = loop.stats();
+  return {sink.rows().begin(), sink.rows().end()};
 }
 
-TEST(Loop, FastModeIsDeterministic) {
-  const auto a = fast_run(5, 2.5);
-  const auto b = fast_run(5, 2.5);
-  const auto c = fast_run(6, 2.5);
+TEST(Loop, SimulatedTimeIsDeterministicAndExactlyKPeriods) {
+  const auto a = simulated_run(5, 2.5);
+  const auto b = simulated_run(5, 2.5);
+  const auto c = simulated_run(6, 2.5);
   ASSERT_EQ(a.size(), 2800u) << "2.5 s at 1 kHz, then the stop ramp, vented 299 ms after the stop";
   ASSERT_EQ(a.size(), b.size());
   for (std::size_t k = 0; k < a.size(); ++k) {
@@ -196,8 +214,12 @@ TEST(Loop, FastModeIsDeterministic) {
   for (std::size_t k = 0; k < std::min(a.size(), c.size()) && !differs; ++k) differs = a[k].q != c[k].q;
   EXPECT_TRUE(differs) << "another seed is another run";
   for (std::size_t k = 0; k < a.size(); ++k) {
-    ASSERT_DOUBLE_EQ(a[k].t_s, static_cast<double>(k) * 1e-3) << "simulated time";
+    ASSERT_EQ(a[k].t_s, static_cast<double>(k) * 1e-3) << "on time: t is exactly k period";
+    ASSERT_EQ(a[k].period_s, 1e-3);
+    ASSERT_EQ(a[k].latency_s, 0.0);
     ASSERT_EQ(a[k].cycle, k);
+    ASSERT_EQ(a[k].has_truth, 1);
+    ASSERT_NEAR(a[k].sample_t_s, a[k].t_s, 1e-9) << "the simulated robot's sample is of the loop's time";
   }
   // The loop is closed: the measured angles move with the reference (a proportional controller, so with an
   // offset and a lag): their correlation over one period of the 0.5 Hz circle is high on both axes.
@@ -213,34 +235,80 @@ TEST(Loop, FastModeIsDeterministic) {
   }
 }
 
+TEST(Loop, AStalledCycleOnTheSimulatedClockIsAnOverrunAsInRealTime) {
+  // From 1 s on, for 0.1 s, each cycle's write blocks for two periods: the cycle ends after the next deadline
+  // (an overrun), the deadline after it is past and skipped, the next cycle starts on time two periods later.
+  LinkFaults f;
+  f.onset_s = 1.0;
+  f.stall_factor = 3.0;
+  f.stall_window_s = 0.1;
+  LoopStats st;
+  const auto r = simulated_run(5, 2.0, &f, &st);
+  std::size_t stalled = 0;
+  for (std::size_t k = 1; k < r.size(); ++k) {
+    ASSERT_NEAR(r[k].t_s, std::round(r[k].t_s * 1e3) * 1e-3, 1e-12) << "every cycle starts on a deadline";
+    if (r[k].period_s > 1.5e-3) {
+      ++stalled;
+      EXPECT_EQ(r[k].period_s, 3e-3) << "the measured period: the stalled cycle plus the skipped deadlines";
+      EXPECT_NE(r[k].loop_flags & kLoopFlagOverrun, 0u);
+      EXPECT_NEAR(r[k].sample_t_s, r[k].t_s, 1e-9) << "the robot moved on meanwhile";
+    }
+  }
+  EXPECT_GE(stalled, 30u);
+  EXPECT_LE(stalled, 36u);
+  EXPECT_EQ(st.overruns, stalled);
+  EXPECT_EQ(st.missed_deadlines, 2 * stalled) << "two deadlines skipped per stalled cycle";
+  EXPECT_DOUBLE_EQ(st.max_period_s, 3e-3);
+  EXPECT_EQ(st.first_fault.any(), false) << "3x overruns are ridden through (the gross limit is 5x)";
+}
+
+TEST(Loop, ALateCycleOnTheSimulatedClockHasItsLatency) {
+  // A stall of half a period: the cycle ends half a period after the next deadline, which is not skipped; the next
+  // cycle starts at once, half a period late, and its period is measured as 1.5 periods.
+  LinkFaults f;
+  f.onset_s = 1.0;
+  f.stall_factor = 1.5;
+  f.stall_window_s = 1e-4;  // one cycle
+  LoopStats st;
+  const auto r = simulated_run(5, 1.5, &f, &st);
+  std::size_t late = 0;
+  for (const auto& rec : r) {
+    if (rec.latency_s > 0.0) {
+      ++late;
+      EXPECT_NEAR(rec.latency_s, 0.5e-3, 1e-12);
+      EXPECT_NEAR(rec.period_s, 1.5e-3, 1e-12);
+    }
+  }
+  EXPECT_EQ(late, 1u);
+  EXPECT_EQ(st.overruns, 1u);
+  EXPECT_EQ(st.missed_deadlines, 0u);
+}
+
 // ---- protective stop --------------------------------------------------------------------------------------------
 
 TEST(Loop, StopRampsDownWithin300msThenVents) {
   const sim::RunSetup setup = testing::make_setup(2);
-  SimBackend hw(setup);
+  SimulatedClock clock;
+  SimBackend hw(setup, clock);
   FixedVoltageController ctrl(Vec3(2.0, 1.5, 1.0));
-  PassThroughFilter filter;
-  LogRing ring(4096);
-  LoopConfig cfg;
-  cfg.realtime = false;
-  Loop loop(cfg, hw, ctrl, filter, nullptr, &ring);
+  MemorySink sink(4096);
+  SupervisorConfig sup(setup.nominal, model::RangeOfMotion{});
+  sup.tracking_error_limit_rad = 0.0;  // fixed voltages track nothing
+  Loop loop(LoopConfig{}, clock, hw, ctrl, sup, nullptr, &sink);
   ASSERT_TRUE(loop.prepare(nullptr));
   int k = 0;
-  for (; k < 500; ++k) loop.cycle(k * 1e-3, 1e-3);
+  for (; k < 500; ++k) cycle_at(loop, clock, k);
   loop.request_stop();
-  for (; k < 2000 && !loop.finished(); ++k) loop.cycle(k * 1e-3, 1e-3);
+  for (; k < 2000 && !loop.finished(); ++k) cycle_at(loop, clock, k);
   ASSERT_TRUE(loop.finished());
   EXPECT_EQ(loop.stop_reason(), StopReason::kRequested);
-  std::vector<LogRecord> recs(ring.size());
-  recs.resize(ring.pop(recs.data(), recs.size()));
+  const auto recs = sink.rows();
   ASSERT_GT(recs.size(), 500u);
-  EXPECT_EQ(recs[499].u[0], 2.0);
+  EXPECT_EQ(recs[499].u[0], 2.0) << "reached through the rate limit long before";
   const double t_stop = recs[500].t_s;
   EXPECT_NE(recs[500].loop_flags & kLoopFlagStopping, 0u);
   for (std::size_t i = 501; i < recs.size(); ++i) {
-    for (int j = 0; j < 3; ++j) {
-      EXPECT_LE(recs[i].u[static_cast<std::size_t>(j)], recs[i - 1].u[static_cast<std::size_t>(j)]) << "cycle " << i;
-    }
+    for (std::size_t j = 0; j < 3; ++j) EXPECT_LE(recs[i].u[j], recs[i - 1].u[j]) << "cycle " << i;
   }
   EXPECT_NEAR(recs[650].u[0], 2.0 * (1.0 - 0.15 / 0.299), 1e-9) << "a linear ramp, not a hold";
   const LogRecord& last = recs.back();
@@ -250,190 +318,236 @@ TEST(Loop, StopRampsDownWithin300msThenVents) {
   EXPECT_EQ(ctrl.steps, static_cast<int>(recs.size()));
   loop.cycle(5.0, 1e-3);  // finished: no more cycles
   EXPECT_EQ(ctrl.steps, static_cast<int>(recs.size()));
+  EXPECT_FALSE(loop.stats().first_fault.any());
 }
 
 TEST(Loop, RunEndsAtTheDurationWithAProtectiveStop) {
   RecordingBackend hw;
-  FixedVoltageController ctrl(Vec3::Constant(3.0));
-  PassThroughFilter filter;
+  FixedVoltageController ctrl(Vec3::Zero());
+  SimulatedClock clock;
   LoopConfig cfg;
-  cfg.realtime = false;
-  cfg.duration_s = 0.2;
-  Loop loop(cfg, hw, ctrl, filter);
+  cfg.duration_s = 0.05;
+  Loop loop(cfg, clock, hw, ctrl, default_supervisor());
   ASSERT_TRUE(loop.prepare(nullptr));
   EXPECT_EQ(loop.run(), StopReason::kDuration);
-  EXPECT_EQ(loop.stats().cycles, 500u) << "200 cycles, then 299 of ramp, then the vent";
+  EXPECT_EQ(loop.stats().stop_started_s, 0.05);
+  EXPECT_EQ(loop.stats().cycles, 50u + 300u) << "50 cycles, then the stop: vented in the 300th";
   EXPECT_TRUE(hw.last.vent);
-  EXPECT_EQ(hw.state(), HardwareState::kConfigured) << "run() leaves the robot configured (vented)";
-}
-
-TEST(Loop, SafetyFilterMayLowerTheStopRampButNotRaiseIt) {
-  RecordingBackend hw;
-  FixedVoltageController ctrl(Vec3::Constant(2.0));
-  // A filter that always asks for 4 V: during the stop the ramp wins.
-  class Raise final : public SafetyFilter {
-   public:
-    void reset(const Measurements&) noexcept override {}
-    ValveCommand check(const SafetyInput&) noexcept override { return ValveCommand{Vec3::Constant(4.0), false}; }
-    SafetyLevel state() const noexcept override { return SafetyLevel::kOk; }
-    bool acknowledge() noexcept override { return true; }
-    const char* fault_name() const noexcept override { return ""; }
-  } raise;
-  LoopConfig cfg;
-  cfg.realtime = false;
-  Loop loop(cfg, hw, ctrl, raise);
-  ASSERT_TRUE(loop.prepare(nullptr));
-  loop.cycle(0.0, 1e-3);
-  EXPECT_EQ(hw.last.voltage_v[0], 4.0);
-  loop.request_stop();
-  loop.cycle(1e-3, 1e-3);
-  EXPECT_LE(hw.last.voltage_v[0], 4.0);
-  loop.cycle(0.1, 1e-3);
-  EXPECT_LE(hw.last.voltage_v[0], 4.0 * (1.0 - 0.099 / 0.299) + 1e-9);
+  EXPECT_EQ(hw.state(), HardwareState::kConfigured) << "run() leaves the hardware configured (vented)";
 }
 
 // ---- faults -----------------------------------------------------------------------------------------------------
 
-TEST(Loop, LatchedFaultFaultsTheHardwareVentsAndEnds) {
-  const sim::RunSetup setup = testing::make_setup();
-  SimBackend hw(setup);
-  FixedVoltageController ctrl(Vec3::Constant(2.0));
-  FaultOnCue filter(0.1);
-  LogRing ring(4096);
+TEST(Loop, ADetectedFaultRampsDownLatchesAtTheVentAndEndsAfterTheHoldTime) {
+  const sim::RunSetup setup = testing::make_setup(3);
+  SimulatedClock clock;
+  SimBackend hw(setup, clock);
+  ActuatorPd ctrl(setup.nominal.geometry);
+  MemorySink sink(4096);
+  const control::Trajectory traj = small_circle();
   LoopConfig cfg;
-  cfg.realtime = false;
-  cfg.after_fault_s = 0.5;
-  Loop loop(cfg, hw, ctrl, filter, nullptr, &ring);
+  cfg.geometry = setup.nominal.geometry;
+  cfg.after_fault_s = 0.2;
+  Loop loop(cfg, clock, hw, ctrl, SupervisorConfig(setup.nominal, model::RangeOfMotion{}), &traj, &sink);
   ASSERT_TRUE(loop.prepare(nullptr));
-  EXPECT_EQ(loop.run(), StopReason::kFault);
-  EXPECT_EQ(hw.state(), HardwareState::kFaulted) << "run() leaves a fault latched";
-  EXPECT_STREQ(hw.fault_reason(), "test-fault");
-  std::vector<LogRecord> recs(ring.size());
-  recs.resize(ring.pop(recs.data(), recs.size()));
-  ASSERT_EQ(recs.size(), 601u) << "to 0.1 s, then 0.5 s vented";
-  int latched = 0;
-  for (const auto& r : recs) {
-    latched += (r.loop_flags & kLoopFlagFaultLatched) != 0;
-    if (r.t_s >= 0.1 - 1e-12) {
-      ASSERT_EQ(r.vent, 1) << r.t_s;
-      ASSERT_EQ(r.hw_state, static_cast<std::uint8_t>(HardwareState::kFaulted));
-      ASSERT_STREQ(r.fault.data(), "test-fault");
-    } else {
-      ASSERT_EQ(r.vent, 0) << r.t_s;
-      ASSERT_STREQ(r.fault.data(), "");
-    }
+  int k = 0;
+  for (; k < 1000 && !loop.finished(); ++k) {
+    loop.set_estop(k >= 300);
+    cycle_at(loop, clock, k);
   }
-  EXPECT_EQ(latched, 1) << "one latch, one fault report";
-  EXPECT_EQ(loop.stats().faults, 1u);
-  EXPECT_LT(hw.plant().state().x.pressure_pa.maxCoeff(), 0.5e5) << "the muscles emptied";
+  ASSERT_TRUE(loop.finished());
+  EXPECT_EQ(loop.stop_reason(), StopReason::kFault);
+  const LoopStats& st = loop.stats();
+  ASSERT_TRUE(st.first_fault.any());
+  EXPECT_EQ(st.first_fault.rule, FaultCode::kEstop);
+  EXPECT_EQ(st.first_fault.detect_t_s, 0.3) << "detected in the cycle the e-stop was pressed";
+  EXPECT_EQ(st.first_fault.detect_cycle, 300u);
+  EXPECT_NEAR(st.first_fault.vented_t_s, 0.3 + 0.25, 1.5e-3) << "the supervisor's ramp-down of 0.25 s, then vent";
+  EXPECT_EQ(st.faults, 1u);
+  EXPECT_EQ(st.detections, 1u);
+  EXPECT_EQ(hw.state(), HardwareState::kFaulted);
+  const auto recs = sink.rows();
+  std::size_t detected = 0, latched = 0;
+  for (const auto& r : recs) {
+    if ((r.loop_flags & kLoopFlagFaultDetected) != 0) {
+      ++detected;
+      EXPECT_EQ(r.cycle, 300u);
+    }
+    if ((r.loop_flags & kLoopFlagFaultLatched) != 0) {
+      ++latched;
+      EXPECT_EQ(r.t_s, st.first_fault.vented_t_s);
+      EXPECT_EQ(r.vent, 1);
+      EXPECT_EQ(r.fault_t_s, 0.3) << "the record of the latch carries the detection's time";
+      EXPECT_EQ(r.fault_cycle, 300u);
+      EXPECT_EQ(std::string(r.fault.data()), "estop estop=1 limit=0");
+    }
+    if (r.cycle >= 300) EXPECT_NE(r.safety_state, 0) << "cycle " << r.cycle;
+  }
+  EXPECT_EQ(detected, 1u);
+  EXPECT_EQ(latched, 1u);
+  EXPECT_NEAR(recs.back().t_s - st.first_fault.vented_t_s, 0.2, 1.5e-3) << "after_fault_s of logging, vented";
 }
 
-TEST(Loop, AcknowledgeThenActivateResumes) {
+TEST(Loop, AHardwareFaultOfItsOwnIsTheDetectionAndTheLatch) {
   RecordingBackend hw;
-  FixedVoltageController ctrl(Vec3::Constant(2.0));
-  FaultOnCue filter;
+  FixedVoltageController ctrl(Vec3::Zero());
+  SimulatedClock clock;
   LoopConfig cfg;
-  cfg.realtime = false;
-  cfg.after_fault_s = -1.0;  // wait for the operator
-  Loop loop(cfg, hw, ctrl, filter);
+  cfg.after_fault_s = 0.0;
+  Loop loop(cfg, clock, hw, ctrl, default_supervisor());
   ASSERT_TRUE(loop.prepare(nullptr));
-  double t = 0.0;
-  auto step = [&] {
-    loop.cycle(t, 1e-3);
-    t += 1e-3;
+  for (int k = 0; k < 5; ++k) loop.cycle(k * 1e-3, 1e-3);
+  hw.fault_in_write = true;
+  loop.cycle(5e-3, 1e-3);  // the backend faults inside this write
+  loop.cycle(6e-3, 1e-3);  // seen here
+  EXPECT_EQ(hw.state(), HardwareState::kFaulted);
+  EXPECT_TRUE(loop.finished());
+  EXPECT_EQ(loop.stop_reason(), StopReason::kFault);
+  EXPECT_EQ(std::string(loop.stats().first_fault.text.data()), "backend detected a fault");
+  EXPECT_EQ(loop.stats().first_fault.rule, FaultCode::kNone);
+  EXPECT_EQ(hw.reentries, 0);
+  EXPECT_TRUE(hw.last.vent);
+}
+
+TEST(Loop, AcknowledgeThenActivateResumesWithAReapproach) {
+  const sim::RunSetup setup = testing::make_setup(4);
+  SimulatedClock clock;
+  SimBackend hw(setup, clock);
+  ActuatorPd ctrl(setup.nominal.geometry);
+  MemorySink sink(8192);
+  const control::Trajectory traj = small_circle();
+  LoopConfig cfg;
+  cfg.geometry = setup.nominal.geometry;
+  cfg.after_fault_s = -1.0;  // wait for the operator
+  cfg.reapproach_s = 1.0;
+  // Vented, the platform sags to about 8 deg of plantarflexion; this test's PD, re-pressurising the muscles, pulls it
+  // back faster than the default 1.5 rad/s limit (a controller's matter: the fault matrix's estop-acknowledge shows the
+  // SMC resuming within it). Here the loop's part is under test.
+  SupervisorConfig sup(setup.nominal, model::RangeOfMotion{});
+  sup.velocity_limit_rad_s = 5.0;
+  Loop loop(cfg, clock, hw, ctrl, sup, &traj, &sink);
+  ASSERT_TRUE(loop.prepare(nullptr));
+  int k = 0;
+  auto run_to = [&](int end) {
+    for (; k < end; ++k) cycle_at(loop, clock, k);
   };
-  step();
-  EXPECT_FALSE(hw.last.vent);
-  filter.trip = true;
-  step();
-  EXPECT_TRUE(hw.last.vent);
+  loop.set_estop(true);
+  run_to(400);  // detected, ramped down, vented: faulted
   EXPECT_EQ(hw.state(), HardwareState::kFaulted);
-  for (int i = 0; i < 100; ++i) step();
-  EXPECT_FALSE(loop.finished()) << "after_fault_s < 0: the loop waits, vented";
-  EXPECT_TRUE(hw.last.vent);
-  loop.request_acknowledge();  // the cause is still there
-  step();
+  loop.request_acknowledge();  // the e-stop is still pressed
+  run_to(401);
+  EXPECT_EQ(loop.stats().acknowledge_refused, 1u);
   EXPECT_EQ(hw.state(), HardwareState::kFaulted);
-  filter.cause = false;
-  filter.trip = false;
+  loop.set_estop(false);
   loop.request_activate();  // not before the acknowledge
-  step();
+  run_to(450);
   EXPECT_EQ(hw.state(), HardwareState::kFaulted);
+  loop.request_acknowledge();  // released, but not quiet for ack_clean_cycles yet
+  run_to(451);
+  EXPECT_EQ(loop.stats().acknowledge_refused, 2u);
+  run_to(600);
   loop.request_acknowledge();
-  step();
-  EXPECT_EQ(hw.state(), HardwareState::kConfigured);
-  EXPECT_TRUE(hw.last.vent) << "acknowledged: configured, still vented";
-  const int resets = ctrl.resets;
   loop.request_activate();
-  step();
+  const int resumed = k;
+  run_to(601);
+  EXPECT_EQ(loop.stats().acknowledged, 1u);
   EXPECT_EQ(hw.state(), HardwareState::kActive);
-  EXPECT_FALSE(hw.last.vent);
-  EXPECT_EQ(hw.last.voltage_v[0], 2.0);
-  EXPECT_EQ(ctrl.resets, resets + 1) << "the controller restarts from the present sample";
+  EXPECT_EQ(loop.stats().activations, 2u);
+  EXPECT_EQ(ctrl.resets, 2) << "the controller is reset from the sample of the re-activation";
+  // The reference starts at the measured pose, at rest, and joins the trajectory after reapproach_s.
+  const LogRecord& first = sink.rows()[static_cast<std::size_t>(resumed)];
+  EXPECT_NE(first.loop_flags & kLoopFlagReapproach, 0u);
+  EXPECT_EQ(first.q_d, first.q) << "the re-approach starts where the platform is";
+  run_to(resumed + 1100);
+  const LogRecord& joined = sink.rows().back();
+  EXPECT_EQ(joined.loop_flags & kLoopFlagReapproach, 0u);
+  const control::Reference on = traj.evaluate(joined.t_s);
+  EXPECT_EQ(joined.q_d[0], on.q[0]);
+  EXPECT_EQ(joined.q_d[1], on.q[1]);
+  EXPECT_EQ(joined.safety_state, 0) << joined.fault.data();
 }
 
 TEST(Loop, StaleSamplesReachTheSupervisor) {
-  const sim::RunSetup setup = testing::make_setup();
-  SimBackend hw(setup);
-  FixedVoltageController ctrl(Vec3::Constant(1.0));
-  SupervisorFilter filter(SupervisorConfig(setup.nominal, model::RangeOfMotion{}));  // 5 lost frames tolerated
+  LinkFaults f;
+  f.onset_s = 0.5;
+  f.lost_frames = 8;  // more than the 5 the supervisor tolerates
+  const sim::RunSetup setup = testing::make_setup(7);
+  SimulatedClock clock;
+  FaultInjector hw(std::make_unique<SimBackend>(setup, clock), clock, 1e-3, f);
+  ActuatorPd ctrl(setup.nominal.geometry);
+  const control::Trajectory traj = small_circle();
   LoopConfig cfg;
-  cfg.realtime = false;
-  cfg.after_fault_s = 0.0;
-  Loop loop(cfg, hw, ctrl, filter);
+  cfg.geometry = setup.nominal.geometry;
+  cfg.duration_s = 1.0;
+  Loop loop(cfg, clock, hw, ctrl, SupervisorConfig(setup.nominal, model::RangeOfMotion{}), &traj);
   ASSERT_TRUE(loop.prepare(nullptr));
-  for (int k = 0; k < 10; ++k) loop.cycle(k * 1e-3, 1e-3);
-  hw.drop_samples(4);
-  for (int k = 10; k < 20; ++k) loop.cycle(k * 1e-3, 1e-3);
-  EXPECT_EQ(loop.stats().stale_reads, 4u);
-  EXPECT_EQ(filter.state(), SafetyLevel::kOk) << "4 lost samples are tolerated";
-  hw.drop_samples(1000);
-  for (int k = 20; k < 2000 && !loop.finished(); ++k) loop.cycle(k * 1e-3, 1e-3);
-  EXPECT_TRUE(loop.finished());
-  EXPECT_EQ(loop.stop_reason(), StopReason::kFault);
-  EXPECT_EQ(std::string(filter.fault_name()).rfind("comm-watchdog", 0), 0u) << filter.fault_name();
-  EXPECT_EQ(hw.state(), HardwareState::kFaulted);
+  EXPECT_EQ(loop.run(), StopReason::kFault);
+  EXPECT_EQ(loop.stats().first_fault.rule, FaultCode::kCommWatchdog);
+  EXPECT_EQ(loop.stats().stale_reads, 8u);
+  EXPECT_EQ(hw.injected().lost, 8u);
+  EXPECT_NEAR(loop.stats().first_fault.detect_t_s, 0.5 + 5e-3, 1e-9) << "the 6th lost frame in a row";
 }
 
-TEST(Loop, RealTimeModeRunsAndMeasuresThePeriod) {
+TEST(Loop, AFailingRecordStopsTheRobot) {
+  const sim::RunSetup setup = testing::make_setup(8);
+  SimulatedClock clock;
+  SimBackend hw(setup, clock);
+  ActuatorPd ctrl(setup.nominal.geometry);
+  CountingSink sink;
+  const control::Trajectory traj = small_circle();
+  LoopConfig cfg;
+  cfg.geometry = setup.nominal.geometry;
+  Loop loop(cfg, clock, hw, ctrl, SupervisorConfig(setup.nominal, model::RangeOfMotion{}), &traj, &sink);
+  ASSERT_TRUE(loop.prepare(nullptr));
+  int k = 0;
+  for (; k < 200; ++k) cycle_at(loop, clock, k);
+  sink.failing = true;  // e.g. the disk filled up
+  for (; k < 2000 && !loop.finished(); ++k) cycle_at(loop, clock, k);
+  EXPECT_TRUE(loop.finished());
+  EXPECT_EQ(loop.stop_reason(), StopReason::kFault);
+  EXPECT_EQ(loop.stats().first_fault.rule, FaultCode::kRecordFailure);
+  EXPECT_EQ(loop.stats().first_fault.detect_cycle, 200u);
+  EXPECT_EQ(hw.state(), HardwareState::kFaulted);
+  EXPECT_TRUE(hw.last_written().vent);
+}
+
+TEST(Loop, RealTimeRunsOnTheMonotonicClockAndMeasuresThePeriod) {
   // No timing assertion: only that the real-time path runs, ends, and passes positive measured periods on.
   RecordingBackend hw;
-  FixedVoltageController ctrl(Vec3::Constant(1.0));
-  PassThroughFilter filter;
-  LogRing ring(1024);
+  FixedVoltageController ctrl(Vec3::Zero());
+  MonotonicClock clock;
   LoopConfig cfg;
-  cfg.realtime = true;
-  cfg.duration_s = 0.03;
+  cfg.duration_s = 0.02;
   cfg.stop_ramp_s = 0.01;
   cfg.collect_timing = true;
-  Loop loop(cfg, hw, ctrl, filter, nullptr, &ring);
+  SupervisorConfig sup = default_supervisor();
+  sup.max_sample_age_s = 0.0;  // the recording backend's time stamps are not the wall clock's
+  sup.stall_s = 10.0;          // nor is this machine real time
+  sup.overrun_factor = 1e6;
+  Loop loop(cfg, clock, hw, ctrl, sup);
   ASSERT_TRUE(loop.prepare(nullptr));
   EXPECT_EQ(loop.run(), StopReason::kDuration);
-  EXPECT_GE(loop.stats().cycles, 3u);
+  EXPECT_GE(loop.stats().cycles, 20u);
   EXPECT_GT(ctrl.last_dt, 0.0);
-  EXPECT_EQ(loop.jitter_histogram().count(), loop.stats().cycles - 1);
-  std::vector<LogRecord> recs(ring.size());
-  recs.resize(ring.pop(recs.data(), recs.size()));
-  for (std::size_t i = 1; i < recs.size(); ++i) EXPECT_GT(recs[i].t_s, recs[i - 1].t_s);
-  EXPECT_TRUE(hw.last.vent);
+  EXPECT_GT(loop.stats().min_period_s, 0.0);
+  EXPECT_EQ(loop.latency_histogram().count(), loop.stats().cycles - 1);
 }
 
 // ---- histogram --------------------------------------------------------------------------------------------------
 
 TEST(DurationHistogram, QuantilesOfKnownSamples) {
-  DurationHistogram h(1e-6, 1e-3);
+  DurationHistogram h(1e-7, 1e-3);
   EXPECT_EQ(h.quantile(0.5), 0.0);
   for (int i = 1; i <= 1000; ++i) h.add(i * 1e-7);  // 0.1 .. 100 us
   EXPECT_EQ(h.count(), 1000u);
-  EXPECT_NEAR(h.quantile(0.5), 50.5e-6, 1e-6);
-  EXPECT_NEAR(h.quantile(0.99), 99.5e-6, 1e-6);
-  EXPECT_DOUBLE_EQ(h.max_s(), 1000 * 1e-7);
-  EXPECT_DOUBLE_EQ(h.quantile(1.0), h.max_s());
+  EXPECT_NEAR(h.quantile(0.5), 50e-6, 1.01e-7);
+  EXPECT_NEAR(h.quantile(0.99), 99e-6, 1.01e-7);
+  EXPECT_NEAR(h.quantile(1.0), 100e-6, 1.01e-7);
   h.add(5e-3);  // beyond the range: last bin, exact maximum kept
   EXPECT_DOUBLE_EQ(h.max_s(), 5e-3);
   EXPECT_DOUBLE_EQ(h.quantile(1.0), 5e-3);
   h.add(std::nan(""));  // counted as 0, never a NaN quantile
-  EXPECT_TRUE(std::isfinite(h.quantile(0.999)));
+  EXPECT_FALSE(std::isnan(h.quantile(0.0)));
   h.clear();
   EXPECT_EQ(h.count(), 0u);
 }

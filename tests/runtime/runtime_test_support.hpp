@@ -1,28 +1,30 @@
 #pragma once
-// Test doubles shared by the runtime tests: a scenario built in code, two small controllers (fixed voltages; a PD on
-// the actuator positions), a backend that records every call, and a safety filter that faults on cue.
+// Test doubles shared by the runtime tests: a run set up in code, two small controllers (fixed voltages; a PD on the
+// actuator positions), and a backend that records every call and delivers the samples of a robot at rest (plausible
+// to the supervisor) until told otherwise.
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <string>
 
+#include "softankle/config/loader.hpp"
 #include "softankle/control/controller.hpp"
 #include "softankle/model/kinematics.hpp"
 #include "softankle/runtime/hardware_interface.hpp"
-#include "softankle/runtime/safety_filter.hpp"
-#include "softankle/sim/runner.hpp"
+#include "softankle/runtime/record.hpp"
 #include "softankle/sim/scenario.hpp"
 
 namespace softankle::runtime::testing {
 
-/// A run of the shipped robot (true robot offset from nominal), no subject, built without a file.
+/// A run of the shipped robot (true robot offset from nominal), no subject, built without a scenario file.
 inline sim::RunSetup make_setup(std::uint64_t seed = 1, bool sensor_noise = true) {
   sim::Scenario sc;
   sc.name = "runtime-test";
   sc.duration_s = 10.0;
   sc.seed = seed;
   sc.sensor_noise = sensor_noise;
-  return sim::prepare_run(sc);
+  return config::prepare_run(sc);
 }
 
 /// Always the same voltages.
@@ -31,11 +33,13 @@ class FixedVoltageController final : public control::Controller {
   explicit FixedVoltageController(const Vec3& v) : v_(v) {}
   const char* name() const noexcept override { return "fixed-voltage"; }
   void reset(const Measurements&) noexcept override { ++resets; }
-  Status step(const Measurements& m, const control::Reference&, double dt, control::ControlOutput* out) noexcept override {
+  Status step(const Measurements& m, const control::Reference& ref, double dt,
+              control::ControlOutput* out) noexcept override {
     out->command.voltage_v = v_;
     out->command.vent = false;
     out->q_hat = m.angles_rad;
     last_dt = dt;
+    last_ref = ref;
     ++steps;
     return Status::kOk;
   }
@@ -43,6 +47,7 @@ class FixedVoltageController final : public control::Controller {
   int resets = 0;
   int steps = 0;
   double last_dt = 0.0;
+  control::Reference last_ref;
 };
 
 /// u_i = u0 + kp (x_d,i - x_i) - kd (x_i - x_i,prev) / dt, x_d from the nominal inverse kinematics of q_d.
@@ -51,7 +56,10 @@ class ActuatorPd final : public control::Controller {
   explicit ActuatorPd(const model::Geometry& g, double u0 = 1.5, double kp = 60.0, double kd = 1.0)
       : g_(g), l_home_(model::home_lengths(g)), u0_(u0), kp_(kp), kd_(kd) {}
   const char* name() const noexcept override { return "actuator-pd-test"; }
-  void reset(const Measurements& first) noexcept override { x_prev_ = first.actuator_m; }
+  void reset(const Measurements& first) noexcept override {
+    x_prev_ = first.actuator_m;
+    ++resets;
+  }
   Status step(const Measurements& m, const control::Reference& ref, double dt,
               control::ControlOutput* out) noexcept override {
     const Vec3 x_d = l_home_ - model::wire_lengths(g_, ref.q);
@@ -63,6 +71,7 @@ class ActuatorPd final : public control::Controller {
     out->e1 = m.angles_rad - ref.q;
     return Status::kOk;
   }
+  int resets = 0;
 
  private:
   model::Geometry g_;
@@ -71,37 +80,9 @@ class ActuatorPd final : public control::Controller {
   Vec3 x_prev_ = Vec3::Zero();
 };
 
-/// Passes the controller's command; from `trip_at_s` on (or when `trip` is set) it is vented and latched;
-/// acknowledge() succeeds only once `cause` is cleared.
-class FaultOnCue final : public SafetyFilter {
- public:
-  explicit FaultOnCue(double trip_at_s = 1e9) : trip_at_s_(trip_at_s) {}
-  void reset(const Measurements&) noexcept override { ++resets; }
-  ValveCommand check(const SafetyInput& in) noexcept override {
-    ++checks;
-    if ((trip || in.t_s >= trip_at_s_) && cause) state_ = SafetyLevel::kVented;
-    if (state_ == SafetyLevel::kVented) return ValveCommand{Vec3::Zero(), true};
-    return in.ctrl.command;
-  }
-  SafetyLevel state() const noexcept override { return state_; }
-  bool acknowledge() noexcept override {
-    if (cause) return false;
-    state_ = SafetyLevel::kOk;
-    return true;
-  }
-  const char* fault_name() const noexcept override { return state_ == SafetyLevel::kVented ? "test-fault" : ""; }
-
-  bool trip = false;
-  bool cause = true;
-  int resets = 0;
-  int checks = 0;
-
- private:
-  double trip_at_s_;
-  SafetyLevel state_ = SafetyLevel::kOk;
-};
-
-/// A backend that records what reaches it. Samples carry the read count in angles_rad[0] and t_s.
+/// A backend that records what reaches it. Its samples are those of a robot at rest at the home pose, vented,
+/// with the supply on (t_s = (reads - 1) period, sequence = reads), so that the supervisor has nothing to object to
+/// until `nan_from_read` (a NaN goniometer from that read on) or `fresh = false`.
 class RecordingBackend final : public HardwareInterface {
  public:
   const char* name() const noexcept override { return "recording"; }
@@ -110,6 +91,8 @@ class RecordingBackend final : public HardwareInterface {
   bool cause_present = false;     ///< acknowledge refused while set
   bool fault_in_write = false;    ///< the next on_write calls backend_fault()
   bool fresh = true;              ///< on_read delivers a sample
+  int nan_from_read = -1;         ///< from this read on, theta is NaN (-1: never)
+  double period_s = 1e-3;
   int configures = 0, activates = 0, deactivates = 0, shutdowns = 0, reads = 0, writes = 0;
   int reentries = 0;              ///< on_write entered while already inside on_write
   ValveCommand last;              ///< the last command that reached the backend
@@ -139,9 +122,11 @@ class RecordingBackend final : public HardwareInterface {
     mark('R');
     ++reads;
     if (!fresh) return false;
-    out->t_s = static_cast<double>(reads);
+    *out = Measurements{};
+    out->t_s = static_cast<double>(reads - 1) * period_s;
     out->sequence = static_cast<std::uint64_t>(reads);
-    out->angles_rad = Vec2(static_cast<double>(reads), 0.0);
+    out->supply_pa = 6e5;
+    if (nan_from_read >= 0 && reads >= nan_from_read) out->angles_rad[0] = std::numeric_limits<double>::quiet_NaN();
     return true;
   }
   bool on_write(const ValveCommand& cmd) noexcept override {
@@ -164,6 +149,19 @@ class RecordingBackend final : public HardwareInterface {
     if (trace != nullptr && trace_len != nullptr) trace[(*trace_len)++] = c;
   }
   bool in_write_ = false;
+};
+
+/// A sink that keeps only the count and the last record, and can be told to fail.
+class CountingSink final : public RecordSink {
+ public:
+  void record(const LogRecord& r) noexcept override {
+    last = r;
+    ++count;
+  }
+  bool healthy() const noexcept override { return !failing; }
+  LogRecord last{};
+  std::uint64_t count = 0;
+  bool failing = false;
 };
 
 }  // namespace softankle::runtime::testing

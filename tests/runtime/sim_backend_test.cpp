@@ -9,13 +9,20 @@
 #include "runtime/runtime_test_support.hpp"
 #include "softankle/model/valve.hpp"
 #include "softankle/runtime/sim_backend.hpp"
-#include "softankle/sim/runner.hpp"
+#include "softankle/sim/plant.hpp"
 
 namespace softankle::runtime {
 namespace {
 
-TEST(SimBackend, OneSimulatedPeriodPerReadAfterTheFirst) {
-  SimBackend hw(testing::make_setup());
+/// One period on the clock, then a read (what the loop does on the simulated clock).
+bool tick(SimulatedClock& clock, SimBackend& hw, Measurements* m) {
+  clock.sleep_until_ns(clock.now_ns() + period_ns(hw.period_s()));
+  return hw.read(m);
+}
+
+TEST(SimBackend, OneSimulatedPeriodPerPeriodOfTheClock) {
+  SimulatedClock clock;
+  SimBackend hw(testing::make_setup(), clock);
   ASSERT_TRUE(hw.configure());
   ASSERT_TRUE(hw.activate());
   Measurements m;
@@ -24,39 +31,78 @@ TEST(SimBackend, OneSimulatedPeriodPerReadAfterTheFirst) {
   EXPECT_DOUBLE_EQ(m.t_s, 0.0);
   for (int k = 1; k <= 10; ++k) {
     hw.write(ValveCommand{Vec3::Constant(1.0), false});
-    ASSERT_TRUE(hw.read(&m));
+    ASSERT_TRUE(tick(clock, hw, &m));
     EXPECT_EQ(hw.plant_steps(), static_cast<std::uint64_t>(k));
     EXPECT_NEAR(m.t_s, k * hw.period_s(), 1e-12);
   }
+  // A read with no time passed gets no new sample; three periods at once give three plant steps.
+  EXPECT_FALSE(hw.read(&m));
+  EXPECT_EQ(hw.early_reads(), 1u);
+  clock.sleep_until_ns(clock.now_ns() + 3 * period_ns(hw.period_s()));
+  ASSERT_TRUE(hw.read(&m));
+  EXPECT_EQ(hw.plant_steps(), 13u);
   // A transition's vent takes effect at once and does not advance time.
   ASSERT_TRUE(hw.deactivate());
-  EXPECT_EQ(hw.plant_steps(), 10u);
+  EXPECT_EQ(hw.plant_steps(), 13u);
 }
 
-TEST(SimBackend, SameSequenceAsTheScenarioRunner) {
-  // The runner: measure, command from the open-loop profile, step, measure... The backend driven the same way must
-  // give the same true trajectory, bit for bit.
+TEST(SimBackend, SameTrajectoryAsThePlantSteppedByHand) {
+  // The plant measured, stepped with the held command, measured again...: the backend on the simulated clock must
+  // give the same true trajectory and samples, bit for bit, and the same truth in ground_truth().
   sim::RunSetup setup = testing::make_setup(7);
-  sim::OpenLoop ol;
-  ol.pressure_mode = true;
-  ol.muscles[0].value = 1.6;
-  ol.muscles[1].value = 1.2;
-  ol.muscles[2].value = 1.4;
-  setup.scenario.open_loop = ol;
-  setup.scenario.duration_s = 0.5;
-  const sim::RunResult ref = sim::run(setup, nullptr, {});
-  ASSERT_EQ(ref.rows.size(), 500u);
+  sim::PlantConfig pc;
+  pc.robot = setup.truth;
+  pc.seed = setup.scenario.seed;
+  pc.sensor_noise = setup.scenario.sensor_noise;
+  sim::Plant plant(pc);
+  plant.reset(setup.scenario.initial_pose_rad, setup.scenario.pretension_n);
 
-  SimBackend hw(setup);
+  SimulatedClock clock;
+  SimBackend hw(setup, clock);
+  ASSERT_TRUE(hw.configure());
+  ASSERT_TRUE(hw.activate());
+  Measurements m, ref;
+  GroundTruth truth;
+  hw.read(&m);
+  plant.measure(&ref);
+  for (int k = 0; k < 500; ++k) {
+    const ValveCommand cmd{Vec3(1.0 + 0.001 * k, 1.2, 0.8), false};
+    hw.write(cmd);
+    ASSERT_TRUE(tick(clock, hw, &m));
+    plant.step(cmd);
+    plant.measure(&ref);
+    ASSERT_TRUE(hw.ground_truth(&truth));
+    ASSERT_EQ(truth.q_rad, plant.state().x.q) << "cycle " << k;
+    ASSERT_EQ(truth.pressure_pa, plant.state().x.pressure_pa) << "cycle " << k;
+    ASSERT_EQ(m.angles_rad, ref.angles_rad) << "cycle " << k;
+    ASSERT_EQ(m.pressure_pa, ref.pressure_pa) << "cycle " << k;
+  }
+}
+
+TEST(SimBackend, GroundTruthHasTheExternalForceOfTheComingPeriod) {
+  sim::RunSetup setup = testing::make_setup();
+  sim::ResistanceWindow w;
+  w.start_s = 0.010;
+  w.duration_s = 0.005;
+  w.force_n = Vec3(0.0, 0.0, -30.0);
+  setup.scenario.resistance.push_back(w);
+  SimulatedClock clock;
+  SimBackend hw(setup, clock);
   ASSERT_TRUE(hw.configure());
   ASSERT_TRUE(hw.activate());
   Measurements m;
-  for (std::size_t k = 0; k < ref.rows.size(); ++k) {
-    hw.read(&m);
-    ASSERT_EQ(hw.plant().state().x.q, ref.rows[k].q_true) << "cycle " << k;
-    ASSERT_EQ(m.angles_rad, ref.rows[k].q_measured) << "cycle " << k;
-    hw.write(ref.rows[k].control.command);
+  GroundTruth g;
+  hw.read(&m);
+  std::vector<double> f;
+  for (int k = 0; k < 20; ++k) {
+    ASSERT_TRUE(hw.ground_truth(&g));
+    f.push_back(g.external_force_n);
+    hw.write(ValveCommand{Vec3::Constant(1.0), false});
+    tick(clock, hw, &m);
   }
+  for (int k = 0; k < 20; ++k) EXPECT_EQ(f[static_cast<std::size_t>(k)], k >= 10 && k < 15 ? 30.0 : 0.0) << k;
+  testing::RecordingBackend real;
+  EXPECT_FALSE(real.ground_truth(&g)) << "a real robot has no ground truth";
 }
 
 TEST(SimBackend, ScenarioEventsHappenOnThePlantClock) {
@@ -66,32 +112,34 @@ TEST(SimBackend, ScenarioEventsHappenOnThePlantClock) {
   e.muscle = 1;
   e.start_s = 0.05;
   setup.scenario.actuator_faults.push_back(e);
-  SimBackend hw(setup);
+  SimulatedClock clock;
+  SimBackend hw(setup, clock);
   ASSERT_TRUE(hw.configure());
   ASSERT_TRUE(hw.activate());
   Measurements m;
   hw.read(&m);
   for (int k = 0; k < 49; ++k) {
     hw.write(ValveCommand{Vec3::Constant(1.0), false});
-    hw.read(&m);
+    tick(clock, hw, &m);
   }
   EXPECT_FALSE(hw.plant().state().faults.burst[1]) << "t = 0.049 s";
   hw.write(ValveCommand{Vec3::Constant(1.0), false});
-  hw.read(&m);
+  tick(clock, hw, &m);
   hw.write(ValveCommand{Vec3::Constant(1.0), false});
-  hw.read(&m);
+  tick(clock, hw, &m);
   EXPECT_TRUE(hw.plant().state().faults.burst[1]) << "t = 0.051 s";
   EXPECT_FALSE(hw.plant().state().faults.burst[0]);
 }
 
 TEST(SimBackend, DroppedSamplesKeepTheRobotMovingAndBlockAcknowledge) {
-  SimBackend hw(testing::make_setup());
+  SimulatedClock clock;
+  SimBackend hw(testing::make_setup(), clock);
   ASSERT_TRUE(hw.configure());
   ASSERT_TRUE(hw.activate());
   Measurements m;
   hw.read(&m);
   hw.drop_samples(3);
-  for (int k = 0; k < 3; ++k) EXPECT_FALSE(hw.read(&m));
+  for (int k = 0; k < 3; ++k) EXPECT_FALSE(tick(clock, hw, &m));
   EXPECT_EQ(hw.plant_steps(), 3u);
   EXPECT_EQ(hw.health().lost_cycles, 3u);
   hw.drop_samples(10);
@@ -100,15 +148,15 @@ TEST(SimBackend, DroppedSamplesKeepTheRobotMovingAndBlockAcknowledge) {
   EXPECT_EQ(hw.state(), HardwareState::kFaulted);
   hw.drop_samples(0);
   EXPECT_TRUE(hw.acknowledge());
-  EXPECT_TRUE(hw.read(&m));
+  EXPECT_TRUE(tick(clock, hw, &m));
   EXPECT_EQ(hw.health().lost_cycles, 0u);
 }
 
-TEST(SimBackend, WallClockModeCatchesUpWithTime) {
+TEST(SimBackend, OnTheMonotonicClockItCatchesUpWithTime) {
   SimBackendOptions o;
-  o.follow_wall_clock = true;
   o.max_catch_up_steps = 100000;
-  SimBackend hw(testing::make_setup(), o);
+  MonotonicClock clock;
+  SimBackend hw(testing::make_setup(), clock, o);
   ASSERT_TRUE(hw.configure());
   Measurements m;
   hw.read(&m);
@@ -129,19 +177,20 @@ TEST(SimBackend, WallClockModeCatchesUpWithTime) {
   }
 }
 
-TEST(SimBackend, WallClockCatchUpIsSpreadOverReads) {
+TEST(SimBackend, CatchUpIsSpreadOverReads) {
   SimBackendOptions o;
-  o.follow_wall_clock = true;
   o.max_catch_up_steps = 5;
-  SimBackend hw(testing::make_setup(), o);
+  SimulatedClock clock;
+  SimBackend hw(testing::make_setup(), clock, o);
   ASSERT_TRUE(hw.configure());
   Measurements m;
   hw.read(&m);
-  std::this_thread::sleep_for(std::chrono::milliseconds(30));
+  clock.sleep_until_ns(clock.now_ns() + 30 * period_ns(hw.period_s()));  // a 30-period stall
   ASSERT_TRUE(hw.read(&m));
   EXPECT_EQ(hw.plant_steps(), 5u) << "at most 5 periods per read";
-  for (int i = 0; i < 6; ++i) hw.read(&m);
-  EXPECT_GE(hw.plant_steps(), 30u) << "the rest caught up over the next reads, none lost";
+  for (int i = 0; i < 5; ++i) hw.read(&m);
+  EXPECT_EQ(hw.plant_steps(), 30u) << "the rest caught up over the next reads, none lost";
+  EXPECT_FALSE(hw.read(&m)) << "and no more than the clock says";
 }
 
 }  // namespace

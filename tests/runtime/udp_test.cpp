@@ -25,7 +25,9 @@
 #include "runtime/runtime_test_support.hpp"
 #include "softankle/runtime/loop.hpp"
 #include "softankle/runtime/protocol.hpp"
-#include "softankle/runtime/run.hpp"
+#include "softankle/config/loader.hpp"
+#include "softankle/core/error.hpp"
+#include "softankle/experiment/run.hpp"
 #include "softankle/runtime/sim_backend.hpp"
 #include "softankle/runtime/sim_server.hpp"
 #include "softankle/runtime/udp_backend.hpp"
@@ -113,8 +115,8 @@ TEST(UdpEndpoint, ParsesLoopbackAddressesOnly) {
   } catch (const std::invalid_argument& ex) {
     EXPECT_NE(std::string(ex.what()).find("io-box"), std::string::npos) << ex.what();
   }
-  EXPECT_EQ(backend_scheme("udp://127.0.0.1:5005"), "udp");
-  EXPECT_EQ(default_backends().count("udp"), 1u) << "run() knows the udp backend";
+  EXPECT_EQ(experiment::backend_scheme("udp://127.0.0.1:5005"), "udp");
+  EXPECT_EQ(experiment::default_backends().count("udp"), 1u) << "run() knows the udp backend";
 }
 
 TEST(UdpBackendOptionsCheck, TheReceiveTimeoutMustBeBelowThePeriod) {
@@ -131,16 +133,23 @@ TEST(UdpLockstep, MeasurementsAreBitIdenticalToTheInProcessRobot) {
   const sim::RunSetup setup = setup_at(kSlowPeriod, 11);
   Lockstep L(setup);
   ASSERT_TRUE(L.start());
-  SimBackend ref(setup);
+  SimulatedClock ref_clock;
+  SimBackend ref(setup, ref_clock);
   ASSERT_TRUE(ref.configure());
   ASSERT_TRUE(ref.activate());
+  bool first = true;  // the first read samples the robot as it stands; each next one is a period later
+  auto ref_read = [&](Measurements* m) {
+    if (!first) ref_clock.sleep_until_ns(ref_clock.now_ns() + period_ns(ref.period_s()));
+    first = false;
+    return ref.read(m);
+  };
   const int n = 150;
   for (int k = 0; k < n; ++k) {
     const double s = std::sin(0.05 * k);
     const ValveCommand cmd = volts(1.5 + 0.8 * s, 1.4 - 0.5 * s, 1.6 + 0.3 * s);
     Measurements a, b;
     ASSERT_TRUE(L.cycle(cmd, &a)) << "cycle " << k;
-    ASSERT_TRUE(ref.read(&b));
+    ASSERT_TRUE(ref_read(&b));
     ref.write(cmd);
     ASSERT_EQ(a.t_s, b.t_s) << k;
     ASSERT_EQ(a.angles_rad, b.angles_rad) << k;
@@ -151,7 +160,7 @@ TEST(UdpLockstep, MeasurementsAreBitIdenticalToTheInProcessRobot) {
     ASSERT_EQ(a.supply_pa, b.supply_pa) << k;
   }
   Measurements last;
-  ref.read(&last);  // the box's last tick stepped its plant with the last command: the reference does it too
+  ref_read(&last);  // the box's last tick stepped its plant with the last command: the reference does it too
   EXPECT_EQ(L.server->robot().plant().state().x.q, ref.plant().state().x.q);
   EXPECT_GT(L.server->robot().plant().state().x.pressure_pa.minCoeff(), 0.5e5) << "the commands moved the robot";
   const UdpLinkStats& l = L.client->link();
@@ -553,12 +562,19 @@ TEST(UdpRealTime, ClosedLoopOverTheSocketWithLossAndReordering) {
   o.receive_timeout_s = 0.0;  // the default, 0.6 of the period
   UdpBackend hw(o);
   testing::ActuatorPd pd(setup.nominal.geometry);
-  PassThroughFilter safety;
+  // The supervisor of this test watches the platform, not the link: 5 % of the frames are dropped and 3 % reordered
+  // on purpose, and a loaded test machine stalls the box's thread and this one (the link's own watchdog and its
+  // counters are what is tested here).
+  SupervisorConfig safety(setup.nominal, model::RangeOfMotion{});
+  safety.stall_s = 1.0;
+  safety.overrun_factor = 100.0;
+  safety.comm_max_lost_cycles = 200;
+  safety.max_sample_age_s = 0.0;
   LoopConfig cfg;
-  cfg.realtime = true;
   cfg.duration_s = 0.8;
   cfg.geometry = setup.nominal.geometry;
-  Loop loop(cfg, hw, pd, safety);
+  MonotonicClock wall;
+  Loop loop(cfg, wall, hw, pd, safety);
   const bool prepared = loop.prepare(&err);
   StopReason reason = StopReason::kNotReady;
   if (prepared) reason = loop.run();
@@ -573,7 +589,7 @@ TEST(UdpRealTime, ClosedLoopOverTheSocketWithLossAndReordering) {
 
   const LoopStats& ls = loop.stats();
   const SimServerStats s = server.stats();
-  EXPECT_EQ(reason, StopReason::kDuration);
+  EXPECT_EQ(reason, StopReason::kDuration) << ls.first_fault.text.data();
   EXPECT_GT(ls.cycles, 100u);
   EXPECT_GT(link.delivered, 0u);
   EXPECT_LE(link.delivered, s.frames_sent);
@@ -593,11 +609,10 @@ TEST(UdpRealTime, ClosedLoopOverTheSocketWithLossAndReordering) {
   if (s.late_ticks * 10 < s.ticks) {
     EXPECT_GT(link.delivered, ls.cycles / 2);
     EXPECT_GT(link.lost, 0u) << "5 % of the frames were dropped";
-    SimBackend local(setup);
+    SimulatedClock sim_clock;
+    SimBackend local(setup, sim_clock);
     testing::ActuatorPd pd_local(setup.nominal.geometry);
-    LoopConfig fast = cfg;
-    fast.realtime = false;
-    Loop reference(fast, local, pd_local, safety);
+    Loop reference(cfg, sim_clock, local, pd_local, safety);
     ASSERT_TRUE(reference.prepare(&err)) << err;
     reference.run();
     EXPECT_LT(ls.max_abs_error_rad, reference.stats().max_abs_error_rad + deg2rad(0.5));
@@ -616,7 +631,7 @@ TEST(UdpRealTime, RunDrivesTheBoxThroughTheBackendMaker) {
   const std::string scenario = (dir / "hold.yaml").string();
   std::ofstream(scenario) << "name: udp-hold\nduration_s: 0.5\nseed: 3\ntrajectory:\n  kind: hold\n"
                              "  pose_deg: [0, 0]\ncontroller: test-pd\n";
-  sim::RunSetup setup = sim::prepare_run(sim::load_scenario(scenario));
+  sim::RunSetup setup = config::prepare_run(config::load_scenario(scenario));
   SimServerOptions so;
   so.duration_s = 30.0;
   SimServer server(setup, so);
@@ -624,18 +639,18 @@ TEST(UdpRealTime, RunDrivesTheBoxThroughTheBackendMaker) {
   ASSERT_TRUE(server.open(&err)) << err;
   std::thread box([&] { server.serve(); });
 
-  RunRequest req;
+  experiment::RunRequest req;
   req.scenario_path = scenario;
   req.backend = server.address();
   req.out_dir = (dir / "out").string();
   req.realtime_setup = false;
-  const experiment::ControllerMaker maker = [](const std::string&, const std::string&, const sim::RunSetup& s) {
+  const ControllerMaker maker = [](const std::string&, const std::string&, const sim::RunSetup& s) {
     return std::unique_ptr<control::Controller>(std::make_unique<testing::ActuatorPd>(s.nominal.geometry));
   };
-  RunOutcome out;
+  experiment::RunOutcome out;
   std::string what;
   try {
-    out = run(req, maker, default_backends());
+    out = experiment::run(req, maker, experiment::default_backends());
   } catch (const std::exception& e) {
     what = e.what();
   }
@@ -667,7 +682,8 @@ TEST(UdpRealTime, RunDrivesTheBoxThroughTheBackendMaker) {
 
   // A bad address is refused before anything moves.
   req.backend = "udp://127.0.0.1:0";
-  EXPECT_THROW(run(req, maker, default_backends()), std::invalid_argument);
+  req.out_dir = (dir / "out2").string();
+  EXPECT_THROW(experiment::run(req, maker, experiment::default_backends()), std::exception);
   fs::remove_all(dir);
 }
 

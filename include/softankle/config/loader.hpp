@@ -5,32 +5,14 @@
 #include <string>
 #include <vector>
 
+#include "softankle/core/error.hpp"
 #include "softankle/model/params.hpp"
 #include "softankle/model/subject.hpp"
+#include "softankle/sim/scenario.hpp"
 
 namespace softankle::config {
 
-/// One problem found in a configuration file.
-struct Problem {
-  std::string file;      ///< path of the file
-  std::string key;       ///< dotted key, e.g. "valve.time_constant_s[2]"
-  std::string value;     ///< the offending value as written ("" if missing)
-  std::string expected;  ///< what is accepted, e.g. "a number in [0.001, 1]"
-  int line = 0;          ///< 1-based line of the value (or of its mapping when the key is missing); 0 if unknown
-  /// "file:line: key = value: expected <expected>"; "file:line: key is missing: expected <expected>" when value is
-  /// empty; "file:line: value: expected <expected>" for a problem of the whole file (key empty). ":line" only when
-  /// line > 0.
-  std::string message() const;
-};
-
-/// Thrown by the loaders with every problem of the file; what() joins their messages, one per line.
-class ConfigError : public std::runtime_error {
- public:
-  explicit ConfigError(std::vector<Problem> problems);
-  const std::vector<Problem>& problems() const { return problems_; }
- private:
-  std::vector<Problem> problems_;
-};
+/// Every loader throws softankle::Error (core/error.hpp) with every problem of the file at once.
 
 /// The directory of the shipped configuration: $SOFTANKLE_CONFIG_DIR if set and not empty (taken as it is, so a
 /// wrong directory fails loudly when a file is loaded from it), else the source tree's config/ if it exists, else
@@ -51,5 +33,12 @@ SubjectsConfig load_subjects(const std::string& path);
 
 /// config/truth.yaml: how the plant's true robot differs from the nominal one.
 model::TruthOffsets load_truth(const std::string& path);
+
+/// A scenario file (docs/scenarios.md), validated: throws softankle::Error listing every problem.
+sim::Scenario load_scenario(const std::string& path);
+
+/// Resolves the scenario's files (robot, truth, subjects; the shipped ones by default) and builds the nominal and the
+/// true robot and the subject (its impedance drawn from the seed). Throws softankle::Error.
+sim::RunSetup prepare_run(const sim::Scenario& scenario);
 
 }  // namespace softankle::config

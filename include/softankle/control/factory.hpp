@@ -2,7 +2,7 @@
 // Building controllers by name from their configuration files (config/controllers/<name>.yaml; docs/controllers.md).
 // Names: "bs-smc", "abs-smc", "pid", "actuator-pid", and the references "bs-smc-oracle", "abs-smc-oracle" (the same
 // laws handed the TRUE robot: the caller passes the plant's RobotParams and the controller reports itself as an
-// oracle). Loading is not real-time: errors are exceptions (config::ConfigError for files, std::invalid_argument for
+// oracle). Loading is not real-time: errors are exceptions (softankle::Error for files, std::invalid_argument for
 // names and gains).
 #include <memory>
 #include <string>
@@ -32,7 +32,7 @@ std::vector<std::string> controller_names();
 /// paper's integral) in AdaptiveConfig. Throws std::invalid_argument for an unknown name.
 ControllerConfig default_controller_config(const std::string& name);
 
-/// Loads a controller file. Every problem of the file at once (config::ConfigError): unknown or missing keys,
+/// Loads a controller file. Every problem of the file at once (softankle::Error): unknown or missing keys,
 /// values out of range, and gains that violate the paper's eq. (47) (naming the gain).
 ControllerConfig load_controller_config(const std::string& path);
 /// config::config_path("controllers/<name>.yaml"); an oracle name loads its base controller's file.
@@ -40,7 +40,7 @@ ControllerConfig load_named_controller_config(const std::string& name);
 
 /// The conditions on the gains of a controller file (eq. 47 and the rest, see config_conditions), each with its
 /// value and whether it holds; for `softankle gains-check FILE`. A file that cannot be read or has other problems
-/// throws config::ConfigError; violated gain conditions do not throw, they are in the list.
+/// throws softankle::Error; violated gain conditions do not throw, they are in the list.
 std::vector<GainCondition> gains_check(const std::string& path);
 /// The same for a configuration in memory.
 std::vector<GainCondition> gain_conditions(const ControllerConfig& cfg);

@@ -3,7 +3,7 @@
 // disturbance-test sine among them), rehabilitation exercises (dorsi/plantarflexion, inversion/eversion,
 // circumduction) and sampled trajectories read from CSV files; any of them can be preceded by a minimum-jerk
 // approach from a start pose. A Trajectory is an immutable value: built (and validated) by the factory functions,
-// which throw TrajectoryError, then evaluated in the loop by evaluate(), which is noexcept and allocates nothing.
+// which throw Error, then evaluated in the loop by evaluate(), which is noexcept and allocates nothing.
 //
 // Axes as in model::RangeOfMotion: q = [theta, phi], theta positive = inversion, phi positive = plantarflexion.
 // Time t [s] runs from 0 at the start of the approach (or of the trajectory itself when there is none).
@@ -16,36 +16,15 @@
 #include <vector>
 
 #include "softankle/control/controller.hpp"
+#include "softankle/core/error.hpp"
 #include "softankle/core/types.hpp"
 #include "softankle/model/subject.hpp"
 
 namespace softankle::control {
 
-// ---------------------------------------------------------------------------------------------------------------
-// Errors
-
-/// One problem found while building or checking a trajectory.
-struct TrajectoryProblem {
-  std::string file;      ///< CSV file (or the name given to from_csv_text); "" for parameter problems
-  int row = 0;           ///< 1-based line number in the file; 0 when the problem is not tied to one line
-  std::string column;    ///< CSV column ("t_s", "theta_deg", "phi_deg") or parameter ("SineParams.frequency_hz[1]")
-  std::string value;     ///< the offending value as written, or as computed (with its unit)
-  std::string issue;     ///< what is wrong, e.g. "not a number", "time not strictly increasing"
-  std::string expected;  ///< what is accepted, e.g. "a number in [-15, 35] deg"
-  /// "file:row: column = value: issue; accepted: expected" (the parts that are empty are left out).
-  std::string message() const;
-};
-
-/// Thrown by the factories, the CSV loader and require_safe(): every problem found, each a clear message.
-/// what() joins the first 20 messages, one per line, and says how many more there are.
-class TrajectoryError : public std::runtime_error {
- public:
-  explicit TrajectoryError(std::vector<TrajectoryProblem> problems);
-  const std::vector<TrajectoryProblem>& problems() const noexcept { return problems_; }
-
- private:
-  std::vector<TrajectoryProblem> problems_;
-};
+// Errors: softankle::Error (core/error.hpp), one Problem per thing that is wrong: `file` the CSV file (or the name
+// given to from_csv_text; "" for parameter problems), `line` its 1-based row, `key` the column ("t_s", "theta_deg",
+// "phi_deg") or the parameter ("SineParams.frequency_hz[1]"), `issue` what is wrong.
 
 // ---------------------------------------------------------------------------------------------------------------
 // Parameters of each kind (plain structs; every field's unit in its name or comment)
@@ -160,7 +139,7 @@ class Trajectory {
   /// Hold at q = 0 for 0 s (an empty trajectory; use the factories).
   Trajectory();
 
-  // --- factories: validate the parameters, throw TrajectoryError naming each bad field
+  // --- factories: validate the parameters, throw Error naming each bad field
   static Trajectory hold(const HoldParams& p);
   static Trajectory step(const StepParams& p);
   static Trajectory sine(const SineParams& p);
@@ -178,7 +157,7 @@ class Trajectory {
   static Trajectory from_samples(std::vector<double> t_s, std::vector<Vec2> q_rad,
                                  Interpolation interpolation = Interpolation::kCubicHermite);
   /// Reads a CSV file (format in docs/trajectories.md) and checks it against rom and options: every problem of the
-  /// file is reported at once in one TrajectoryError.
+  /// file is reported at once in one Error.
   static Trajectory from_csv(const std::string& path, const model::RangeOfMotion& rom,
                              const CsvOptions& options = {});
   /// The same from text already in memory; name stands for the file in the messages.
@@ -249,10 +228,16 @@ class Trajectory {
 
 /// CSV text of the trajectory sampled at t = k / rate_hz, k = 0, 1, ... up to the last such time not beyond
 /// duration_s() (uniform, so that from_csv accepts it), in the format from_csv reads (t_s,theta_deg,phi_deg;
-/// shortest round-trip decimal form). Throws TrajectoryError for a bad rate.
+/// shortest round-trip decimal form). Throws Error for a bad rate.
 std::string to_csv_text(const Trajectory& trajectory, double rate_hz);
-/// Writes to_csv_text() to path; throws TrajectoryError if the file cannot be written.
+/// Writes to_csv_text() to path; throws Error if the file cannot be written.
 void write_csv(const Trajectory& trajectory, const std::string& path, double rate_hz);
+
+/// Onto a moving reference from rest: q = start + s(u) (target.q - start), s = 10u^3 - 15u^4 + 6u^5, u = elapsed /
+/// T_s, with qd and qdd the exact derivatives of that product (target.qd and target.qdd enter through it), so that
+/// the blend starts at rest at `start` and ends on `target` with its speed and acceleration. `target` itself once
+/// elapsed_s >= T_s (or T_s <= 0). noexcept, allocation-free (the loop's re-approach after a re-activation).
+Reference blend_from_rest(const Vec2& start, const Reference& target, double elapsed_s, double T_s) noexcept;
 
 // ---------------------------------------------------------------------------------------------------------------
 // Checks before a run
@@ -275,7 +260,7 @@ struct TrajectoryCheck {
 
 /// Samples the whole trajectory, approach included, every sample_dt_s from 0 to duration_s() (both ends included)
 /// and returns the first sample where an angle leaves [rom.lower() + margin, rom.upper() - margin] (NaN fails).
-/// Throws TrajectoryError for a sample_dt_s that is not > 0 or gives more than 1e8 samples, or a negative margin.
+/// Throws Error for a sample_dt_s that is not > 0 or gives more than 1e8 samples, or a negative margin.
 TrajectoryCheck check_range_of_motion(const Trajectory& trajectory, const model::RangeOfMotion& rom,
                                       double margin_rad, double sample_dt_s);
 
@@ -296,7 +281,7 @@ struct TrajectoryLimits {
   double sample_dt_s = 1e-3;    ///< [s]
 };
 
-/// Runs check_range_of_motion() and check_motion_limits(); throws TrajectoryError with one problem per failed
+/// Runs check_range_of_motion() and check_motion_limits(); throws Error with one problem per failed
 /// check (column "trajectory", the check's message() as the issue, the accepted interval in degrees) if any fails.
 /// Every run calls this before it starts.
 void require_safe(const Trajectory& trajectory, const model::RangeOfMotion& rom, const TrajectoryLimits& limits = {});

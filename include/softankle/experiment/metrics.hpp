@@ -4,10 +4,11 @@
 // the frequency sweep. Everything here is a pure function of signals; outside the real-time path.
 #include <array>
 #include <cstddef>
+#include <cstdint>
 #include <span>
 #include <vector>
 
-#include "softankle/sim/runner.hpp"
+#include "softankle/runtime/record.hpp"
 
 namespace softankle::experiment {
 
@@ -22,6 +23,14 @@ struct ErrorStats {
 };
 ErrorStats error_stats(std::span<const double> error);
 
+/// ME, AE and RMSD of a signal fed one sample at a time (what error_stats() computes, in the same order).
+struct ErrorAccumulator {
+  double me = 0.0, sum_abs = 0.0, sum_sq = 0.0;
+  std::uint64_t n = 0;
+  void add(double e) noexcept;
+  ErrorStats stats() const noexcept;
+};
+
 struct TrackingMetrics {
   std::array<double, 3> actuator_me_mm{}, actuator_ae_mm{}, actuator_rmsd_mm{};
   std::array<double, 2> angle_me_deg{}, angle_ae_deg{}, angle_rmsd_deg{};
@@ -29,14 +38,38 @@ struct TrackingMetrics {
   std::size_t samples = 0;
 };
 
-/// Metrics of the measured angles and actuator positions against the desired ones over [from_s, to_s).
-TrackingMetrics tracking_metrics(std::span<const sim::LogRow> rows, double from_s, double to_s);
+/// Metrics of the measured angles and actuator positions against the desired ones over [from_s, to_s), of the rows
+/// the controller drove (runtime::controlled(): the protective stop and the supervisor's ramp-down left out).
+TrackingMetrics tracking_metrics(std::span<const runtime::LogRecord> rows, double from_s, double to_s);
+
+/// The same, one record at a time and without keeping any (a run's metrics on the fly).
+class TrackingAccumulator {
+ public:
+  TrackingAccumulator(double from_s, double to_s) noexcept;
+  void add(const runtime::LogRecord& r) noexcept;
+  TrackingMetrics metrics() const noexcept;
+
+ private:
+  double from_s_, to_s_;
+  std::array<ErrorAccumulator, 5> err_{};  // x1..x3 [mm], theta, phi [deg]
+};
+
+/// A record sink that computes a run's tracking metrics on the fly and keeps no rows (a study's task).
+class TrackingMetricsSink final : public runtime::RecordSink {
+ public:
+  TrackingMetricsSink(double from_s, double to_s) noexcept : acc_(from_s, to_s) {}
+  void record(const runtime::LogRecord& r) noexcept override { acc_.add(r); }
+  TrackingMetrics metrics() const noexcept { return acc_.metrics(); }
+
+ private:
+  TrackingAccumulator acc_;
+};
 
 /// max - min of a signal; 0 for an empty one.
 double peak_to_peak(std::span<const double> x);
 
 /// Peak-to-peak range of the desired angles [theta, phi] over [from_s, to_s) [deg].
-std::array<double, 2> desired_range_deg(std::span<const sim::LogRow> rows, double from_s, double to_s);
+std::array<double, 2> desired_range_deg(std::span<const runtime::LogRecord> rows, double from_s, double to_s);
 
 /// Table 7's figures of a set of runs: ME and AE of each angle divided by that angle's desired peak-to-peak range
 /// (in %), and the RMSD [deg]; the worst over the runs and both axes, and the mean over them. Axes whose range is
@@ -109,7 +142,7 @@ struct ChatteringIndex {
 };
 
 /// Chattering of the valve commands over [from_s, to_s): lower is better.
-ChatteringIndex chattering_index(std::span<const sim::LogRow> rows, double from_s, double to_s,
+ChatteringIndex chattering_index(std::span<const runtime::LogRecord> rows, double from_s, double to_s,
                                  double cutoff_hz = 5.0);
 
 // ---------------------------------------------------------------------------------------------------------------

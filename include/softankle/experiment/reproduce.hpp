@@ -111,8 +111,8 @@ struct RunRecord {
   std::vector<PhaseResult> phases;      ///< disturbance test only
   std::array<double, 2> observer_correlation{};  ///< corr(tau_d_hat, subject's torque) per axis (with a subject)
   std::array<double, 2> observer_gain{};         ///< least-squares slope of tau_d_hat on the subject's torque
-  bool aborted = false;
-  std::string abort_reason;
+  bool completed = true;                ///< the run reached its duration (false: the supervisor stopped it)
+  SupervisorOutcome supervisor;         ///< what the supervisor did (the figures are of the rows before its stop)
   std::uint32_t plant_nonfinite = 0;
   std::size_t force_saturated = 0, pressure_saturated = 0, observer_bound = 0;  ///< flagged periods
   std::string log_path;                 ///< relative to the output directory ("" when not written)
@@ -186,11 +186,11 @@ using ReproduceProgress = std::function<void(std::size_t done, std::size_t total
 
 /// Runs every experiment with every controller, writes out_dir/{report.md, summary.json, logs/, figures/}.
 /// Throws std::invalid_argument for bad options, std::runtime_error when a run fails or a file cannot be written.
-ReproduceResult reproduce(const ReproduceOptions& options, const ControllerMaker& maker,
+ReproduceResult reproduce(const ReproduceOptions& options, const runtime::ControllerMaker& maker,
                           const ReproduceProgress& progress = {});
 
 /// The frequency sweep alone (the sine without subject at each frequency, each controller), no files written.
-SweepResult sweep_frequency(const ReproduceOptions& options, const ControllerMaker& maker,
+SweepResult sweep_frequency(const ReproduceOptions& options, const runtime::ControllerMaker& maker,
                             const ReproduceProgress& progress = {});
 
 /// Runs fn(i) for i in [0, n) on `jobs` threads (0: the available cores); each index exactly once. The first

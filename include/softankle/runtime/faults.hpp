@@ -1,9 +1,9 @@
 #pragma once
-// The fault-injection matrix (docs/safety.md, "Fault matrix"): each scenario runs the simulated robot with a
-// subject, a controller tracking the paper's sine and the safety supervisor, in a simulated-time loop
-//     read (communication model) -> controller step -> Supervisor::check -> plant advances (overrun model)
-// and injects one fault: a sensor fault on one channel, lost/late/reordered frames, an actuator fault, a loop
-// overrun, a spasm, an unsafe trajectory, a faulty controller or the e-stop. Each scenario states what it must
+// The fault-injection matrix (docs/safety.md, "Fault matrix"): each scenario runs the one closed loop (loop.hpp) on
+// simulated time, with the simulated robot and a subject behind a fault injector (fault_injector.hpp), a controller
+// tracking the paper's sine and the loop's own supervisor, and injects one fault: a sensor fault on one channel,
+// lost/late/reordered/corrupt frames, an actuator fault, a loop overrun (a stalled cycle), a spasm, an unsafe
+// trajectory, a faulty controller (a decorator on the controller) or the e-stop. Each scenario states what it must
 // show (detect within a bound, or ride through without a fault) and the largest excursion of the true platform
 // beyond the subject's range of motion that it tolerates; the result says whether it did.
 #include <array>
@@ -52,9 +52,10 @@ struct FaultScenario {
   int lost_cycles = 0;            ///< consecutive frames lost from the onset (not refreshed, comm_ok false)
   int late_cycles = 0;            ///< frames delivered this many periods late, for late_window_s
   double late_window_s = 0.0;
-  double reorder_window_s = 0.0;  ///< every other frame replaced by the one before it (out of order)
-  // timing: from the onset, for overrun_window_s, the plant advances overrun_factor periods per controller step
-  double overrun_factor = 1.0;    ///< a multiple of 0.5
+  double reorder_window_s = 0.0;  ///< every other frame replaced by an older one (out of order)
+  int corrupt_frames = 0;         ///< consecutive frames with a flipped exponent bit in theta (no integrity check)
+  // timing: from the onset, for overrun_window_s, each cycle lasts overrun_factor periods (its I/O stalls)
+  double overrun_factor = 1.0;
   double overrun_window_s = 0.0;
   // subject
   std::optional<model::TorqueProfile> subject_torque;

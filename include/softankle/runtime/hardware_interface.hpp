@@ -32,6 +32,17 @@ enum class HardwareState : std::uint8_t {
 /// "unconfigured", "configured", "active", "faulted".
 const char* to_string(HardwareState s) noexcept;
 
+/// What only a simulated robot knows: the true state behind the sensors, for logs and metrics (never for control).
+/// SI units.
+struct GroundTruth {
+  Vec2 q_rad = Vec2::Zero();              ///< true angles [rad]
+  Vec3 pressure_pa = Vec3::Zero();        ///< true muscle pressures [Pa]
+  Vec3 muscle_force_n = Vec3::Zero();     ///< true muscle forces [N]
+  Vec2 human_torque_nm = Vec2::Zero();    ///< the subject's torque on the platform [N m]
+  Vec2 external_torque_nm = Vec2::Zero(); ///< generalised torque of the external force acting over the next period [N m]
+  double external_force_n = 0.0;          ///< magnitude of that force [N]
+};
+
 /// Counters kept by the interface (read by the loop, logged, shown in the status line).
 struct HardwareHealth {
   std::uint64_t reads = 0;            ///< read() calls
@@ -86,6 +97,11 @@ class HardwareInterface {
   bool write(const ValveCommand& cmd) noexcept;
   /// The command last handed to the backend (after the state's override) [V].
   const ValveCommand& last_written() const noexcept { return last_written_; }
+  /// The true state behind the last sample, for a simulated robot: true and *out filled; false for a real one.
+  virtual bool ground_truth(GroundTruth* out) const noexcept {
+    (void)out;
+    return false;
+  }
 
  protected:
   HardwareInterface() = default;

@@ -1,9 +1,11 @@
 #pragma once
-// Logging out of the real-time loop (docs/runtime.md): the loop pushes one fixed-size record per cycle into a
-// preallocated single-producer/single-consumer ring (lock-free, never blocks: when the ring is full the record is
-// dropped and counted); a writer thread drains the ring into a sink (a CSV file), makes it durable at least every
-// flush interval (100 ms by default), and writes a fault report (the last N cycles) when a record says a fault was
-// latched in that cycle.
+// The crash-safe log of a run (docs/runtime.md): the loop's RingSink pushes one fixed-size record per cycle into a
+// preallocated single-producer/single-consumer ring (lock-free, never blocks in real time: when the ring is full the
+// record is dropped and counted); a writer thread drains the ring into a file (the CSV log), makes it durable at
+// least every flush interval (100 ms by default), and writes a fault report (the last N cycles before the vent,
+// with the detection's time and cycle) when a record says a fault was latched in that cycle. Every write is
+// checked: a failed one marks the ring failed, the RingSink stops being healthy, and the loop's supervisor stops the
+// robot (record-failure).
 //
 // What survives a crash or kill -9: every record handed to the kernel, i.e. all cycles up to the last drain (the
 // writer drains every poll interval, 10 ms by default); fdatasync every flush interval bounds what a power loss can
@@ -17,48 +19,9 @@
 #include <thread>
 #include <vector>
 
+#include "softankle/runtime/record.hpp"
+
 namespace softankle::runtime {
-
-/// Loop flags of a record (bit mask).
-enum LoopFlag : std::uint32_t {
-  kLoopFlagNone = 0,
-  kLoopFlagStale = 1u << 0,         ///< no fresh sample this cycle (the last one held)
-  kLoopFlagOverrun = 1u << 1,       ///< the previous cycle ended after its deadline
-  kLoopFlagStopping = 1u << 2,      ///< protective stop in progress (ramp, then vent)
-  kLoopFlagEstop = 1u << 3,         ///< the emergency stop input is set
-  kLoopFlagFaultLatched = 1u << 4,  ///< a fault was latched in this cycle (a fault report is written)
-  kLoopFlagControllerError = 1u << 5,  ///< the controller's step returned a status other than kOk
-  kLoopFlagWriteFailed = 1u << 6,   ///< the command could not be delivered
-};
-
-/// One control cycle, as logged. Plain data (trivially copyable), SI units.
-struct LogRecord {
-  std::uint64_t cycle = 0;           ///< cycle counter from 0
-  double t_s = 0.0;                  ///< loop time since the start [s]
-  double sample_t_s = 0.0;           ///< the sample's own time stamp [s]
-  double period_s = 0.0;             ///< measured period that was passed on [s]
-  double latency_s = 0.0;            ///< wake-up after the deadline (0 in fast mode) [s]
-  std::uint8_t hw_state = 0;         ///< HardwareState
-  std::uint8_t safety_state = 0;     ///< SafetyLevel
-  std::uint8_t vent = 0;             ///< 1 when the valves were vented this cycle
-  std::uint8_t pad0 = 0;
-  std::uint32_t loop_flags = 0;      ///< LoopFlag bits
-  std::uint32_t ctrl_flags = 0;      ///< control::ControlFlag bits
-  std::uint32_t lost_cycles = 0;     ///< consecutive cycles without a fresh sample
-  std::uint64_t overruns = 0;        ///< overruns so far
-  std::array<double, 2> q{};         ///< measured angles [rad]
-  std::array<double, 2> q_d{};       ///< desired angles [rad]
-  std::array<double, 3> x{};         ///< measured actuator positions [m]
-  std::array<double, 3> x_d{};       ///< desired actuator positions (IK of q_d) [m]
-  std::array<double, 3> p{};         ///< measured muscle pressures [Pa]
-  std::array<double, 3> u_ctrl{};    ///< the controller's valve command [V]
-  std::array<double, 3> u{};         ///< the command written to the valves [V]
-  std::array<double, 3> p_cmd{};     ///< the controller's pressure commands [Pa]
-  std::array<double, 2> s{};         ///< sliding variable [rad/s]
-  std::array<double, 2> tau{};       ///< demanded joint torque [N m]
-  std::array<double, 2> tau_d_hat{}; ///< disturbance estimate [N m]
-  std::array<char, 64> fault{};      ///< the present fault and what tripped it, NUL-terminated ("" when none)
-};
 
 /// Lock-free single-producer (the loop) / single-consumer (the writer) ring of records, preallocated.
 class LogRing {
@@ -79,6 +42,9 @@ class LogRing {
   std::size_t size() const noexcept;
   std::uint64_t pushed() const noexcept { return pushed_.load(std::memory_order_relaxed); }
   std::uint64_t dropped() const noexcept { return dropped_.load(std::memory_order_relaxed); }
+  /// Consumer: the records can no longer be kept (a write failed). Sticky.
+  void set_failed() noexcept { failed_.store(true, std::memory_order_release); }
+  bool failed() const noexcept { return failed_.load(std::memory_order_acquire); }
 
  private:
   std::vector<LogRecord> buf_;
@@ -87,43 +53,54 @@ class LogRing {
   alignas(64) std::atomic<std::uint64_t> tail_{0};  // next slot the consumer reads
   alignas(64) std::atomic<std::uint64_t> pushed_{0};
   std::atomic<std::uint64_t> dropped_{0};
+  std::atomic<bool> failed_{false};
+};
+
+/// The loop's sink into a ring: push, never block (real time) or, with `wait_when_full` (simulated time only), wait
+/// up to 10 s for the writer to make room rather than drop. Healthy while the ring's consumer has not failed.
+class RingSink final : public RecordSink {
+ public:
+  explicit RingSink(LogRing& ring, bool wait_when_full = false) noexcept : ring_(ring), wait_(wait_when_full) {}
+  void record(const LogRecord& r) noexcept override;
+  bool healthy() const noexcept override { return !ring_.failed(); }
+
+ private:
+  LogRing& ring_;
+  bool wait_;
 };
 
 /// Where the writer puts records. Called from the writer thread only.
-class RecordSink {
+class RecordFile {
  public:
-  virtual ~RecordSink() = default;
-  /// Appends n records; false on an I/O error.
+  virtual ~RecordFile() = default;
+  /// Appends n records; false on an I/O error (error() says which).
   virtual bool write(const LogRecord* records, std::size_t n) = 0;
   /// Makes what was written durable (fdatasync); false on an I/O error.
   virtual bool flush() = 0;
+  /// What the last failure was ("" if none).
+  virtual std::string error() const { return {}; }
 };
 
-/// The CSV log: a header naming every column with its unit (angles deg, positions mm, pressures bar, voltages V,
-/// times s), then one line per record. Each write() goes to the kernel in whole lines.
-class CsvFileSink final : public RecordSink {
+/// The CSV log (record.hpp's format): the header, then one line per record. Each write() goes to the kernel in whole
+/// lines; a short or failed write(2) and a failed fdatasync are failures.
+class CsvRecordFile final : public RecordFile {
  public:
   /// Creates (truncates) the file and writes the header; throws std::runtime_error if it cannot.
-  explicit CsvFileSink(const std::string& path);
-  ~CsvFileSink() override;
-  CsvFileSink(const CsvFileSink&) = delete;
-  CsvFileSink& operator=(const CsvFileSink&) = delete;
+  explicit CsvRecordFile(const std::string& path);
+  ~CsvRecordFile() override;
+  CsvRecordFile(const CsvRecordFile&) = delete;
+  CsvRecordFile& operator=(const CsvRecordFile&) = delete;
   bool write(const LogRecord* records, std::size_t n) override;
   bool flush() override;
+  std::string error() const override { return error_; }
   const std::string& path() const { return path_; }
 
  private:
   std::string path_;
   int fd_ = -1;
   std::string buf_;
+  std::string error_;
 };
-
-/// The CSV header line (no newline) and one record as a CSV line (no newline).
-std::string log_csv_header();
-std::string log_csv_line(const LogRecord& r);
-
-/// Writes records as CSV (header + lines) to `path`; false on an I/O error.
-bool write_records_csv(const std::string& path, const LogRecord* records, std::size_t n);
 
 /// A log read back: every complete line (an unterminated last line is dropped and counted).
 struct CsvLog {
@@ -134,7 +111,7 @@ struct CsvLog {
   /// Index of a column, or -1.
   int column(const std::string& name) const;
 };
-/// Reads a log written by CsvFileSink; throws std::runtime_error if the file cannot be read.
+/// Reads a CSV log (record.hpp's format); throws std::runtime_error if the file cannot be read.
 CsvLog read_log_csv(const std::string& path);
 
 struct LogWriterOptions {
@@ -145,16 +122,18 @@ struct LogWriterOptions {
 };
 
 struct LogWriterStats {
-  std::uint64_t written = 0;        ///< records handed to the sink
+  std::uint64_t written = 0;        ///< records the file took
+  std::uint64_t lost = 0;           ///< records drained from the ring that the file did not take (write failed)
   std::uint64_t flushes = 0;
-  std::uint64_t sink_errors = 0;
+  std::uint64_t sink_errors = 0;    ///< failed writes and flushes of the log, failed fault reports
   std::uint64_t fault_reports = 0;
+  std::string first_error;          ///< what the first failure was ("" if none)
 };
 
-/// Drains a ring into a sink on its own thread.
+/// Drains a ring into a file on its own thread.
 class LogWriter {
  public:
-  LogWriter(LogRing& ring, RecordSink& sink, const LogWriterOptions& options = {});
+  LogWriter(LogRing& ring, RecordFile& file, const LogWriterOptions& options = {});
   ~LogWriter();  ///< stop()s
   LogWriter(const LogWriter&) = delete;
   LogWriter& operator=(const LogWriter&) = delete;
@@ -177,8 +156,10 @@ class LogWriter {
   void remember(const LogRecord& r);
   void write_fault_report(const LogRecord& latched);
 
+  void fail(const std::string& what);
+
   LogRing& ring_;
-  RecordSink& sink_;
+  RecordFile& sink_;
   LogWriterOptions options_;
   LogWriterStats stats_;
   std::vector<LogRecord> batch_;

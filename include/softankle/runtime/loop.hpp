@@ -1,21 +1,28 @@
 #pragma once
-// The fixed-rate loop (docs/runtime.md). Each cycle, in this order:
+// The one closed loop (docs/runtime.md, docs/architecture.md). Every closed-loop run of softankle goes through it:
+// `run` in real time, and `simulate`, `reproduce`, `sweep`, the fault matrix and `run --fast` as fast as possible on
+// simulated time. They differ in the clock (loop_clock.hpp), the backend behind the hardware interface (the
+// simulated robot, the UDP link to an I/O box, either one behind a fault injector) and the record sink
+// (record.hpp), never in the loop. Each cycle, in this order:
 //
-//   read (hardware) -> estimate (optional filter) -> control (reference + controller step) -> supervisor (safety
-//   filter) -> write (hardware) -> record (one fixed-size record into the log ring, live status)
+//   read (hardware) -> estimate (optional filter) -> control (reference + controller step) -> supervisor (limits,
+//   watchdogs, latches faults) -> write (hardware) -> record (one fixed-size record to the sink, live status)
 //
-// Real-time mode sleeps to absolute deadlines (clock_nanosleep TIMER_ABSTIME on CLOCK_MONOTONIC), passes the
-// measured period on to the controller and the supervisor, counts overruns (a cycle that ends after the next
-// deadline) and skips deadlines that are already past rather than running a burst of late cycles. Fast mode runs the
-// same cycle without sleeping, on simulated time (t = k period, dt = period): bit-deterministic for a deterministic
-// backend and controller.
+// The loop sleeps to absolute deadlines on its clock, passes the measured period on to the controller and the
+// supervisor, counts overruns (a cycle that ends after the next deadline) and skips deadlines that are already
+// past rather than running a burst of late cycles. On the simulated clock an on-time cycle's time is exactly
+// k x period, so a run is bit-deterministic for a deterministic backend and controller.
 //
-// Every run ends with a protective stop: on request (request_stop(), e.g. SIGINT), at the end of the duration, or
-// right away after a latched fault: the muscles are ramped from the last written command to 0 V over at most
-// stop_ramp_s (the ramp goes through the safety filter, which may only lower it), then every valve vents.
+// The safety supervisor (supervisor.hpp) is the loop's own, built from the configuration it is given: no caller
+// can put anything else between the controller and the valves. A fault it detects ramps the muscles down and is
+// latched when the valves vent: the hardware then goes to faulted. Every run ends with a protective stop: on request
+// (request_stop(), e.g. SIGINT), at the end of the duration, or right away after a latched fault: the muscles are
+// ramped from the last written command to 0 V over at most stop_ramp_s (through the supervisor, which may only lower
+// the ramp), then every valve vents.
 //
 // One cycle is noexcept and allocates nothing (tests/runtime/loop_test.cpp counts).
 #include <atomic>
+#include <array>
 #include <cstdint>
 #include <limits>
 #include <memory>
@@ -26,8 +33,9 @@
 #include "softankle/control/trajectory.hpp"
 #include "softankle/model/params.hpp"
 #include "softankle/runtime/hardware_interface.hpp"
-#include "softankle/runtime/log_ring.hpp"
-#include "softankle/runtime/safety_filter.hpp"
+#include "softankle/runtime/loop_clock.hpp"
+#include "softankle/runtime/record.hpp"
+#include "softankle/runtime/supervisor.hpp"
 
 namespace softankle::runtime {
 
@@ -40,6 +48,16 @@ class Estimator {
   virtual void reset(const Measurements& first) noexcept = 0;
   /// `raw` -> `*est`; dt the measured period [s].
   virtual void update(const Measurements& raw, double dt, Measurements* est) noexcept = 0;
+};
+
+class Loop;
+
+/// Scripted actions on the loop's own thread, at the start of every cycle before the requests are handled (the
+/// fault matrix presses the e-stop and acknowledges on cue; a session could pause). noexcept, allocation-free.
+class LoopScript {
+ public:
+  virtual ~LoopScript() = default;
+  virtual void on_cycle(double t_s, Loop& loop) noexcept = 0;
 };
 
 /// Histogram of durations in fixed-width bins (allocated once), for latency and period-jitter percentiles.
@@ -66,22 +84,32 @@ enum class StopReason : std::uint8_t {
   kNone = 0,    ///< still running (or never run)
   kDuration,    ///< the configured duration passed (protective stop done)
   kRequested,   ///< request_stop(), e.g. SIGINT/SIGTERM (protective stop done)
-  kFault,       ///< a fault was latched (vented; the loop kept logging for after_fault_s)
+  kFault,       ///< the supervisor (or the hardware) latched a fault: vented; the loop kept logging for after_fault_s
   kNotReady,    ///< prepare() was not called or failed
 };
+/// "end of the run", "stop requested", "fault", "not prepared", "running".
 const char* to_string(StopReason r) noexcept;
 
 struct LoopConfig {
   double period_s = 1e-3;            ///< control period (1 kHz) [s]
-  bool realtime = true;              ///< true: sleep to absolute deadlines; false: fast mode (simulated time)
   double duration_s = std::numeric_limits<double>::infinity();  ///< loop time at which the run ends [s]
   double stop_ramp_s = 0.3;          ///< protective stop: ramp to 0 V within this, then vent [s]
   double after_fault_s = 1.0;        ///< keep cycling (vented, logging) this long after a latched fault [s];
-                                     ///< negative: never end on a fault (wait for request_acknowledge())
-  model::Geometry geometry;          ///< nominal geometry, for the desired actuator positions in the log
-  bool collect_timing = false;       ///< fill the latency / period-jitter histograms (real-time mode)
-  bool wait_for_log = false;         ///< fast mode only: wait (up to 10 s) for room in a full log ring instead of
-                                     ///< dropping the record; never in real time
+                                     ///< negative: never end on a fault (until the duration, or a stop request)
+  double reapproach_s = 2.0;         ///< after a re-activation: minimum-jerk from the measured pose to the
+                                     ///< trajectory over this long (0: jump back onto it) [s]
+  model::Geometry geometry;          ///< nominal geometry, for the desired actuator positions in the record
+  bool collect_timing = false;       ///< fill the latency / period-jitter histograms (real clock only)
+};
+
+/// A fault the supervisor (or the hardware) raised: when and what.
+struct FaultEvent {
+  FaultCode rule = FaultCode::kNone;  ///< kNone: the hardware faulted by itself (text says why)
+  std::array<char, 64> text{};        ///< the rule with what tripped it, e.g. "angle-limit theta=-0.23 limit=-0.21"
+  double detect_t_s = -1.0;           ///< loop time of the detection (-1: none) [s]
+  std::uint64_t detect_cycle = 0;     ///< cycle of the detection
+  double vented_t_s = -1.0;           ///< loop time the valves vented for it (-1: not yet, or acknowledged first) [s]
+  bool any() const noexcept { return detect_t_s >= 0.0; }
 };
 
 /// Counters and extremes of a run (read after run(), or between cycles on the loop's thread).
@@ -93,14 +121,21 @@ struct LoopStats {
   std::uint64_t controller_errors = 0; ///< controller steps that returned a status other than kOk
   std::uint64_t write_failures = 0;
   std::uint64_t faults = 0;            ///< faults latched
-  std::uint64_t log_drops = 0;         ///< records the ring could not take
+  std::uint64_t detections = 0;        ///< faults the supervisor detected (some latch, some are acknowledged first)
+  std::array<std::uint64_t, 3> clipped_cycles{};  ///< cycles the supervisor clipped the command: rate, pressure, force
+  std::uint64_t held_cycles = 0;       ///< cycles the supervisor held the last command (frame not fresh)
+  std::uint64_t acknowledged = 0;      ///< acknowledge requests that left the fault
+  std::uint64_t acknowledge_refused = 0;  ///< ... that could not (the cause still present)
+  std::uint64_t activations = 0;       ///< times the hardware went active
   double min_period_s = std::numeric_limits<double>::infinity();
   double max_period_s = 0.0;
   double max_latency_s = 0.0;          ///< wake-up after the deadline [s]
-  double max_work_s = 0.0;             ///< read..record of one cycle [s]
+  double max_work_s = 0.0;             ///< read..record of one cycle [s] (real clock only)
   double max_abs_error_rad = 0.0;      ///< max |q - q_d| over both axes while active [rad]
-  double stop_started_s = -1.0;        ///< loop time of the stop request (-1: none) [s]
+  double stop_started_s = -1.0;        ///< loop time of the protective stop (-1: none) [s]
   double vented_at_s = -1.0;           ///< loop time the stop (or fault) vented the valves [s]
+  FaultEvent first_fault;              ///< the first fault detected before the protective stop began
+  FaultEvent stop_fault;               ///< a fault detected during the protective stop (not the run's end)
 };
 
 /// A snapshot any thread may read while the loop runs (relaxed atomics, updated every cycle).
@@ -114,7 +149,6 @@ struct LiveStatus {
   std::atomic<double> p_pa[3] = {0.0, 0.0, 0.0};
   std::atomic<std::uint64_t> cycles{0};
   std::atomic<std::uint64_t> overruns{0};
-  std::atomic<std::uint64_t> log_drops{0};
   std::atomic<const char*> fault{""};
 };
 
@@ -133,17 +167,19 @@ void restore_normal_scheduling() noexcept;
 
 class Loop {
  public:
-  /// The loop drives `hw` with `controller` through `safety`, following `trajectory` (null: hold the first
-  /// measured pose). `ring` (null: no log) receives a record per cycle; `estimator` (null: none). All must
-  /// outlive the loop.
-  Loop(const LoopConfig& config, HardwareInterface& hw, control::Controller& controller, SafetyFilter& safety,
-       const control::Trajectory* trajectory = nullptr, LogRing* ring = nullptr, Estimator* estimator = nullptr);
+  /// The loop drives `hw` on `clock` with `controller` through its own supervisor (built from `supervisor`; throws
+  /// std::invalid_argument when that configuration is not usable), following `trajectory` (null: hold the first
+  /// measured pose). `sink` (null: none) receives a record per cycle; `estimator` (null: none). Everything passed
+  /// by reference or pointer must outlive the loop.
+  Loop(const LoopConfig& config, Clock& clock, HardwareInterface& hw, control::Controller& controller,
+       const SupervisorConfig& supervisor, const control::Trajectory* trajectory = nullptr,
+       RecordSink* sink = nullptr, Estimator* estimator = nullptr);
 
   /// Not real time: configures and activates the hardware (whatever of it is not done yet). False with *error
-  /// set when the hardware refuses. The controller and the filter are reset from the first sample of cycle 0.
+  /// set when the hardware refuses. The controller and the supervisor are reset from the first sample of cycle 0.
   bool prepare(std::string* error);
 
-  /// Runs cycles until the run ends (see StopReason); in real time sleeping to absolute deadlines. Leaves the
+  /// Runs cycles until the run ends (see StopReason), sleeping to absolute deadlines on the clock. Leaves the
   /// hardware configured (vented) or faulted.
   StopReason run();
 
@@ -154,37 +190,47 @@ class Loop {
   bool finished() const noexcept { return finished_; }
   StopReason stop_reason() const noexcept { return reason_; }
 
+  /// Scripted actions at the start of every cycle (null: none); it must outlive the loop.
+  void set_script(LoopScript* script) noexcept { script_ = script; }
+
   // --- requests, from any thread or a signal handler (lock-free atomics), handled at the next cycle
   /// Protective stop: ramp down, vent, end.
   void request_stop() noexcept { stop_request_.store(true, std::memory_order_relaxed); }
-  /// The emergency stop input given to the safety filter.
+  /// The emergency stop input given to the supervisor.
   void set_estop(bool on) noexcept { estop_.store(on, std::memory_order_relaxed); }
-  /// Acknowledge a latched fault: the filter first, then the hardware (back to configured, vented).
+  /// Acknowledge a latched fault: the supervisor first, then the hardware (back to configured, vented).
   void request_acknowledge() noexcept { ack_request_.store(true, std::memory_order_relaxed); }
-  /// configured -> active (after an acknowledge); the controller and the filter are reset from the present sample.
+  /// configured -> active (after an acknowledge); the controller and the supervisor's histories are reset from the
+  /// present sample and the reference re-approaches the trajectory from the measured pose (reapproach_s).
   void request_activate() noexcept { activate_request_.store(true, std::memory_order_relaxed); }
 
   const LoopStats& stats() const noexcept { return stats_; }
   const LiveStatus& live() const noexcept { return live_; }
   const LoopConfig& config() const noexcept { return config_; }
+  const Supervisor& supervisor() const noexcept { return supervisor_; }
+  HardwareInterface& hardware() noexcept { return hw_; }
   /// The last record built (the loop's thread).
   const LogRecord& last_record() const noexcept { return record_; }
-  /// Wake-up latency and |period - nominal| histograms (empty unless collect_timing and real time).
+  /// Wake-up latency and |period - nominal| histograms (empty unless collect_timing and a real clock).
   const DurationHistogram& latency_histogram() const noexcept { return latency_; }
   const DurationHistogram& jitter_histogram() const noexcept { return jitter_; }
 
  private:
   void handle_requests() noexcept;
   void reset_stages(const Measurements& m) noexcept;
-  void record(double t_s, double dt_s, bool fresh, const ValveCommand& written, std::uint32_t flags) noexcept;
+  void reference(double t) noexcept;
+  void open_fault(double t, FaultCode rule, const char* text) noexcept;
+  void record(double t_s, double dt_s, const ValveCommand& written, std::uint32_t flags) noexcept;
 
   LoopConfig config_;
+  Clock& clock_;
   HardwareInterface& hw_;
   control::Controller& controller_;
-  SafetyFilter& safety_;
+  Supervisor supervisor_;
   const control::Trajectory* trajectory_;
-  LogRing* ring_;
+  RecordSink* sink_;
   Estimator* estimator_;
+  LoopScript* script_ = nullptr;
   Vec3 home_lengths_ = Vec3::Zero();
 
   bool prepared_ = false;
@@ -195,17 +241,24 @@ class Loop {
   double stop_t_s_ = 0.0;
   Vec3 stop_from_v_ = Vec3::Zero();
   bool fault_latched_ = false;
+  bool fault_open_ = false;        // a detected fault is not yet acknowledged
+  FaultEvent current_;             // that fault
   double fault_t_s_ = 0.0;
   std::uint64_t cycle_ = 0;
   double latency_s_ = 0.0;         // of the present cycle (set by run())
   bool overran_ = false;           // the previous cycle overran (set by run())
   Vec2 hold_q_ = Vec2::Zero();
+  bool reapproach_ = false;        // re-approaching the trajectory after a re-activation
+  double reapproach_t0_ = 0.0;
+  Vec2 reapproach_q0_ = Vec2::Zero();
 
   Measurements raw_;
   Measurements meas_;
   control::Reference ref_;
   control::ControlOutput ctrl_;
   control::ControlOutput stop_ctrl_;
+  SupervisorReport report_;
+  GroundTruth truth_;
   LogRecord record_;
   LoopStats stats_;
   LiveStatus live_;

@@ -28,7 +28,7 @@
 #include "softankle/core/random.hpp"
 #include "softankle/runtime/protocol.hpp"
 #include "softankle/runtime/sim_backend.hpp"
-#include "softankle/sim/runner.hpp"
+#include "softankle/sim/scenario.hpp"
 
 namespace softankle::runtime {
 
@@ -137,6 +137,7 @@ class SimServer {
   }
 
   SimServerOptions options_;
+  SimulatedClock plant_clock_;  // the plant's time: one period per box tick (the box's wall clock decides ticks)
   std::unique_ptr<SimBackend> robot_;
   double period_s_ = 1e-3;
   int fd_ = -1;

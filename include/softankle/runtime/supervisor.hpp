@@ -45,6 +45,7 @@ enum class FaultCode : std::uint8_t {
   kTorqueBudget,          ///< |F/T torque| or |tau_d_hat| beyond the interaction-torque budget for a time
   kTrackingError,         ///< |q - q_ref| beyond the limit for a time
   kCommandRate,           ///< the voltage rate limit clipped the controller persistently
+  kRecordFailure,         ///< the run's record can no longer be kept (a log write failed, a disk is full)
   kCount
 };
 inline constexpr int kFaultCodeCount = static_cast<int>(FaultCode::kCount);
@@ -52,7 +53,7 @@ inline constexpr int kFaultCodeCount = static_cast<int>(FaultCode::kCount);
 /// "none", "estop", "timing", "nonfinite-measurement", "nonfinite-reference", "nonfinite-command",
 /// "comm-watchdog", "loop-overrun", "sensor-spike", "sensor-stuck", "fk-disagreement", "sensor-drift",
 /// "angle-limit", "velocity-limit", "reference-limit", "pressure-limit", "force-limit", "supply-low",
-/// "pressure-tracking", "torque-budget", "tracking-error", "command-rate"; "unknown" otherwise.
+/// "pressure-tracking", "torque-budget", "tracking-error", "command-rate", "record-failure"; "unknown" otherwise.
 const char* to_string(FaultCode c) noexcept;
 /// The inverse of to_string(); false (out untouched) for anything else.
 bool parse_fault_code(const std::string& name, FaultCode* out);
@@ -153,6 +154,7 @@ struct SupervisorInput {
   bool estop;          ///< true: the e-stop is pressed
   bool comm_ok;        ///< false: this period's frame was not received (meas is the last one)
   std::uint32_t lost_cycles;
+  bool record_ok = true;  ///< false: the run's record is failing (the loop's sink is no longer healthy)
 };
 
 enum class SafetyState : std::uint8_t {
@@ -213,6 +215,9 @@ class Supervisor {
   bool acknowledge() noexcept;
   /// to_string() of the latched fault ("none" in kOk).
   const char* fault_name() const noexcept { return to_string(fault_); }
+  /// The latched fault with what tripped it, e.g. "angle-limit theta=-0.2275 limit=-0.2094" (SI units); "" in kOk.
+  /// Lives as long as the supervisor; changes only when a fault latches or is acknowledged.
+  const char* fault_text() const noexcept { return text_; }
   const SupervisorConfig& config() const noexcept { return cfg_; }
   /// The last report check() produced.
   const SupervisorReport& last_report() const noexcept { return report_; }
@@ -280,6 +285,7 @@ class Supervisor {
   Vec3 ramp_from_ = Vec3::Zero();  // last safe voltages at the fault [V]
   double ramp_elapsed_s_ = 0.0;
   double fault_t_s_ = 0.0;
+  char text_[64] = {};
 };
 
 }  // namespace softankle::runtime

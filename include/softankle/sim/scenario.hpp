@@ -11,6 +11,7 @@
 #include "softankle/core/types.hpp"
 #include "softankle/model/params.hpp"
 #include "softankle/model/subject.hpp"
+#include "softankle/sim/plant.hpp"
 #include "softankle/sim/sensors.hpp"
 
 namespace softankle::sim {
@@ -85,7 +86,24 @@ struct Scenario {
   std::vector<ActuatorFaultEvent> actuator_faults;
 };
 
-/// Loads and validates a scenario file; throws config::ConfigError listing every problem.
-Scenario load_scenario(const std::string& path);
+/// Everything a run was built from (resolved files, the drawn subject, the true and nominal robots).
+struct RunSetup {
+  Scenario scenario;
+  model::RobotParams nominal;        ///< what the controller is given
+  model::RobotParams truth;          ///< what the plant runs
+  model::TruthOffsets offsets;
+  bool truth_is_nominal = false;
+  std::optional<model::Subject> subject;  ///< with the impedance drawn for this seed
+  std::string robot_file, truth_file, subjects_file;
+};
+
+/// The external force of the scenario at time t of a run: the sum of the resistance windows open at t (the point of
+/// the last one), or `none` (its point kept, no force) when no window is open.
+ExternalForce external_force_at(const Scenario& sc, double t, const ExternalForce& none) noexcept;
+
+/// The scenario's timed plant events at time t of a run with control period `period` (the simulated robot applies
+/// them before each plant step): an actuator fault switches on in the period that contains its start (its muscle
+/// index held to 0..2); the external force is that of external_force_at().
+void apply_scenario_events(const Scenario& sc, double t, double period, PlantState* ps) noexcept;
 
 }  // namespace softankle::sim

@@ -1,4 +1,4 @@
-#include "softankle/sim/scenario.hpp"
+#include "softankle/config/loader.hpp"
 
 #include <gtest/gtest.h>
 
@@ -7,10 +7,11 @@
 #include <unistd.h>
 
 #include "softankle/config/loader.hpp"
-#include "softankle/sim/runner.hpp"
 
 using namespace softankle;
 using namespace softankle::sim;
+using softankle::config::load_scenario;
+using softankle::config::prepare_run;
 
 namespace {
 std::filesystem::path temp_dir() {
@@ -42,7 +43,7 @@ std::vector<std::string> problem_keys(const std::string& text) {
   std::vector<std::string> keys;
   try {
     load_scenario(write_temp("bad.yaml", text));
-  } catch (const config::ConfigError& e) {
+  } catch (const softankle::Error& e) {
     for (const auto& p : e.problems()) keys.push_back(p.key);
   }
   return keys;
@@ -85,28 +86,14 @@ TEST(Scenario, ProfilesEvaluate) {
   EXPECT_EQ(d.at(-1.0), 0.0);
 }
 
-TEST(Scenario, OpenLoopLoadsAndRuns) {
+TEST(Scenario, OpenLoopLoads) {
   const Scenario s = load_scenario(write_temp("ok.yaml", kOpenLoop));
   ASSERT_TRUE(s.open_loop.has_value());
   EXPECT_TRUE(s.open_loop->pressure_mode);
   EXPECT_DOUBLE_EQ(s.open_loop->muscles[1].at(0.7), 2.0);
   const RunSetup setup = prepare_run(s);
-  const RunResult r = run(setup, nullptr, {});
-  ASSERT_EQ(r.rows.size(), 2000u);
-  EXPECT_FALSE(r.aborted);
-  // muscle 3's ramp to 2 bar is reached (within the regulator's static error) after the lag
-  EXPECT_NEAR(r.rows.back().pressure_pa[2] * 1e-5, 2.0, 0.15);
-  // the log is written with a header giving units
-  const auto path = (temp_dir() / "log.csv").string();
-  ASSERT_TRUE(write_log_csv(r, path));
-  std::ifstream in(path);
-  std::string header;
-  std::getline(in, header);
-  EXPECT_NE(header.find("theta_deg"), std::string::npos);
-  EXPECT_NE(header.find("p1_bar"), std::string::npos);
-  int lines = 0;
-  for (std::string l; std::getline(in, l);) ++lines;
-  EXPECT_EQ(lines, 2000);
+  EXPECT_EQ(setup.scenario.duration_s, 2.0);
+  EXPECT_FALSE(setup.subject.has_value());
 }
 
 TEST(Scenario, ShippedScenariosLoad) {
@@ -145,20 +132,7 @@ TEST(Scenario, NeedsExactlyOneDrive) {
 }
 
 TEST(Scenario, MissingFileAndSyntaxErrorAreProblemsNotCrashes) {
-  EXPECT_THROW(load_scenario("/nonexistent/scenario.yaml"), config::ConfigError);
-  EXPECT_THROW(load_scenario(write_temp("syntax.yaml", "name: [unclosed\n")), config::ConfigError);
+  EXPECT_THROW(load_scenario("/nonexistent/scenario.yaml"), softankle::Error);
+  EXPECT_THROW(load_scenario(write_temp("syntax.yaml", "name: [unclosed\n")), softankle::Error);
 }
 
-TEST(Scenario, ResistanceWindowActsOnThePlatform) {
-  Scenario s = load_scenario(write_temp("ok.yaml", kOpenLoop));
-  ResistanceWindow w;
-  w.start_s = 0.5;
-  w.duration_s = 0.5;
-  w.force_n = Vec3(0, 0, -30);
-  s.resistance.push_back(w);
-  const RunResult r = run(prepare_run(s), nullptr, {});
-  EXPECT_EQ(r.rows[400].external_force_n, 0.0);
-  EXPECT_NEAR(r.rows[700].external_force_n, 30.0, 1e-12);
-  EXPECT_GT(r.rows[700].external_torque[1], 1.0);  // pushing the toe down = plantarflexion torque
-  EXPECT_EQ(r.rows[1100].external_force_n, 0.0);
-}

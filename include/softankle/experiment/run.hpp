@@ -1,11 +1,11 @@
 #pragma once
-// `softankle run SCENARIO.yaml`: a scenario driven through the hardware interface by the fixed-rate loop, in real
-// time by default (docs/runtime.md). The loop runs on the calling thread; the log writer and the status callback
-// on their own threads. Everything the command line does is here, so that a test can do it too; the command line
-// only parses, installs the signal handlers (which call Loop::request_stop()) and prints.
+// `softankle run SCENARIO.yaml`: a scenario driven through the hardware interface by the one closed loop, in real
+// time by default (docs/runtime.md). The loop runs on the calling thread; the crash-safe log writer and the status
+// callback on their own threads. Everything the command line does is here, so that a test can do it too; the command
+// line only parses, installs the signal handlers (which call Loop::request_stop()) and prints.
 //
-// Output directory: log.csv (one line per cycle, written while the run goes on), summary.json (written at the end),
-// fault_report.csv/.json (when a fault latched).
+// Output directory (new or empty, or --overwrite): log.csv (one line per cycle, written while the run goes on),
+// summary.json (written at the end), fault_report.csv/.json (when a fault latched).
 #include <cstddef>
 #include <cstdint>
 #include <functional>
@@ -17,22 +17,33 @@
 
 #include "softankle/control/controller.hpp"
 #include "softankle/experiment/simulate.hpp"
-#include "softankle/runtime/udp_backend.hpp"
 #include "softankle/runtime/hardware_interface.hpp"
 #include "softankle/runtime/log_ring.hpp"
 #include "softankle/runtime/loop.hpp"
-#include "softankle/runtime/safety_filter.hpp"
-#include "softankle/sim/runner.hpp"
+#include "softankle/runtime/loop_clock.hpp"
+#include "softankle/runtime/scenario_run.hpp"
+#include "softankle/runtime/udp_backend.hpp"
 #include "softankle/sim/scenario.hpp"
 
-namespace softankle::runtime {
+namespace softankle::experiment {
+
+using runtime::HardwareHealth;
+using runtime::HardwareInterface;
+using runtime::HardwareState;
+using runtime::LogWriterStats;
+using runtime::Loop;
+using runtime::LoopStats;
+using runtime::SafetyState;
+using runtime::StopReason;
+using runtime::UdpLinkStats;
 
 struct RunRequest {
   std::string scenario_path;
   std::string backend = "sim";    ///< "sim" (in-process simulated robot) or "SCHEME://ADDRESS" (e.g. udp://host:port)
   std::string controller;         ///< "" = the scenario's own (closed loop) or its profiles (open loop)
   std::string controller_file;    ///< "" = config/controllers/<controller>.yaml
-  std::string out_dir;            ///< required here (the command line defaults it to runs/<scenario>)
+  std::string out_dir;            ///< required here (the command line defaults it to a fresh runs/<scenario>-<time>)
+  bool overwrite = false;         ///< out_dir may hold an earlier run (what a run writes there is removed first)
   bool fast = false;              ///< fast mode: simulated time, no sleeping (sim backend only)
   double rate_hz = 0.0;           ///< loop rate; 0 = the robot's control period (1 kHz) [Hz]
   double duration_s = -1.0;       ///< < 0: the scenario's duration [s]
@@ -43,9 +54,10 @@ struct RunRequest {
   double status_interval_s = 0.2;     ///< status callback period [s]
 };
 
-/// Builds the hardware interface for a --backend value (the part after "SCHEME://" is the maker's to parse).
+/// Builds the hardware interface for a --backend value (the part after "SCHEME://" is the maker's to parse), on the
+/// loop's clock.
 using BackendMaker = std::function<std::unique_ptr<HardwareInterface>(
-    const std::string& spec, const sim::RunSetup& setup, const RunRequest& request)>;
+    const std::string& spec, const sim::RunSetup& setup, runtime::Clock& clock)>;
 /// Makers by scheme ("sim", "udp", ...).
 using BackendMakers = std::map<std::string, BackendMaker>;
 /// {"sim": the in-process simulated robot (wall clock in real time, simulated time in fast mode)}.
@@ -57,7 +69,7 @@ std::string backend_scheme(const std::string& spec);
 struct RunStatus {
   double t_s = 0.0;
   HardwareState hw = HardwareState::kUnconfigured;
-  SafetyLevel safety = SafetyLevel::kOk;
+  SafetyState safety = SafetyState::kOk;
   bool stopping = false;
   double error_deg = 0.0;       ///< present max |q - q_d| [deg]
   double max_error_deg = 0.0;   ///< since the start [deg]
@@ -78,39 +90,30 @@ struct RunOutcome {
   StopReason reason = StopReason::kNone;
   LoopStats stats;
   HardwareHealth health;
+  SupervisorOutcome supervisor;      ///< what the supervisor did
   std::optional<UdpLinkStats> link;  ///< the udp backend's link counters (none for the in-process backend)
   LogWriterStats log;
   std::uint64_t ring_dropped = 0;
   std::string scenario, controller, backend;
-  std::string fault;               ///< name of the latched fault ("" if none)
-  std::string fault_during_stop;   ///< a fault the supervisor raised during the final stop ramp, not latched
+  std::string fault;               ///< the latched fault with what tripped it ("" if none)
+  std::string fault_during_stop;   ///< a fault the supervisor raised during the final stop ramp
   std::string realtime_message;    ///< "" in fast mode
   std::string log_path, summary_path;
   std::vector<std::string> fault_reports;
   std::string summary_json;
+  std::string summary_error;       ///< why summary.json could not be written ("" when it was)
+  /// True when the record is whole: every cycle written, the file synced, the summary written.
+  bool log_complete() const noexcept {
+    return log.sink_errors == 0 && log.lost == 0 && ring_dropped == 0 && summary_error.empty();
+  }
 };
 
 /// Loads the scenario, builds the backend, the controller (closed loop: `maker`; open loop: the scenario's
-/// profiles) and the safety filter, and runs the loop until the end, a stop request or a fault. Throws
-/// config::ConfigError, control::TrajectoryError or std::invalid_argument for bad input (before anything moves),
-/// std::runtime_error when the output cannot be written or the backend cannot be brought up.
-RunOutcome run(const RunRequest& request, const experiment::ControllerMaker& maker, const BackendMakers& backends,
+/// profiles), checks the output directory, and runs the loop until the end, a stop request or a fault. Throws
+/// softankle::Error for bad input, an output directory that cannot be used, or a backend that cannot be brought up
+/// (all before anything moves). A record that fails during the run stops the robot (record-failure) and is
+/// reported in the outcome, not thrown.
+RunOutcome run(const RunRequest& request, const runtime::ControllerMaker& maker, const BackendMakers& backends,
                const RunHooks& hooks = {});
 
-/// Plays an open-loop scenario's profiles (voltages, or pressures through the valve map) as a controller, on the
-/// sample's time from the first sample on.
-class OpenLoopPlayer final : public control::Controller {
- public:
-  OpenLoopPlayer(const sim::OpenLoop& profiles, const model::ValveParams& valve);
-  const char* name() const noexcept override { return "open-loop"; }
-  void reset(const Measurements& first) noexcept override;
-  Status step(const Measurements& meas, const control::Reference& ref, double dt,
-              control::ControlOutput* out) noexcept override;
-
- private:
-  sim::OpenLoop profiles_;
-  model::ValveParams valve_;
-  double t0_s_ = 0.0;
-};
-
-}  // namespace softankle::runtime
+}  // namespace softankle::experiment

@@ -1,4 +1,4 @@
-// `softankle run` (src/runtime/run.cpp and the command line): open and closed loop in fast mode, bad input refused
+// `softankle run` (src/experiment/run.cpp and the command line): open and closed loop in fast mode, bad input refused
 // before anything moves, backends by scheme, a fault ending a run with its report, and the command line itself:
 // SIGINT is a protective stop that leaves a complete log and vented valves, bad input exits with 2.
 #include <fcntl.h>
@@ -19,12 +19,21 @@
 
 #include "runtime/runtime_test_support.hpp"
 #include "softankle/config/loader.hpp"
+#include "softankle/core/error.hpp"
+#include "softankle/experiment/run.hpp"
 #include "softankle/experiment/simulate.hpp"
-#include "softankle/runtime/run.hpp"
 #include "softankle/runtime/sim_backend.hpp"
 
-namespace softankle::runtime {
+namespace softankle::experiment {
 namespace {
+
+using runtime::CsvLog;
+using runtime::HardwareInterface;
+using runtime::kLoopFlagStopping;
+using runtime::Loop;
+using runtime::read_log_csv;
+using runtime::SimBackend;
+using runtime::StopReason;
 
 namespace fs = std::filesystem;
 
@@ -64,11 +73,11 @@ trajectory:
 controller: test-pd
 )";
 
-experiment::ControllerMaker test_maker() {
+runtime::ControllerMaker test_maker() {
   return [](const std::string& name, const std::string&, const sim::RunSetup& setup)
              -> std::unique_ptr<control::Controller> {
     if (name != "test-pd") throw std::invalid_argument("unknown controller " + name);
-    return std::make_unique<testing::ActuatorPd>(setup.nominal.geometry);
+    return std::make_unique<runtime::testing::ActuatorPd>(setup.nominal.geometry);
   };
 }
 
@@ -87,7 +96,7 @@ TEST(Run, OpenLoopScenarioInFastMode) {
   const fs::path dir = temp_dir("open");
   RunRequest req;
   req.scenario_path = write_file(dir / "gentle.yaml", kGentleOpenLoop);
-  req.out_dir = dir.string();
+  req.out_dir = (dir / "out").string();
   req.fast = true;
   req.duration_s = 1.5;
   const RunOutcome out = run(req, test_maker(), default_backends());
@@ -112,7 +121,10 @@ TEST(Run, OpenLoopScenarioInFastMode) {
   EXPECT_EQ(j["hardware"]["write_failures"].get<std::uint64_t>(), 0u);
   EXPECT_FALSE(j.contains("link")) << "the in-process robot has no link";
   EXPECT_FALSE(out.link.has_value());
-  EXPECT_FALSE(fs::exists(dir / "fault_report.json"));
+  EXPECT_FALSE(fs::exists(dir / "out" / "fault_report.json"));
+  EXPECT_TRUE(j["completed"].get<bool>());
+  EXPECT_EQ(j["supervisor"]["state"], "ok");
+  EXPECT_TRUE(j["log"]["complete"].get<bool>());
   fs::remove_all(dir);
 }
 
@@ -142,39 +154,39 @@ TEST(Run, BadInputIsRefusedBeforeAnythingMoves) {
     try {
       run(r, test_maker(), default_backends());
       ADD_FAILURE() << "no error for " << needle;
-    } catch (const std::invalid_argument& e) {
+    } catch (const Error& e) {
       EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
     }
   };
   RunRequest r = req;
   r.backend = "can://can0";
-  expect_invalid(r, "not available");
+  expect_invalid(r, "not an available backend");
   r = req;
   r.backend = "serial";
-  expect_invalid(r, "available: sim");
+  expect_invalid(r, "one of: sim");
   r = req;
   r.out_dir = "";
-  expect_invalid(r, "output directory");
+  expect_invalid(r, "--out");
   r = req;
   r.rate_hz = 50.0;
   expect_invalid(r, "100 to 10000 Hz");
   // --fast is for the in-process robot only.
   BackendMakers with_udp = default_backends();
-  with_udp["udp"] = [](const std::string&, const sim::RunSetup&, const RunRequest&) {
+  with_udp["udp"] = [](const std::string&, const sim::RunSetup&, runtime::Clock&) {
     return std::unique_ptr<HardwareInterface>();
   };
   r = req;
   r.backend = "udp://127.0.0.1:9";
-  EXPECT_THROW(run(r, test_maker(), with_udp), std::invalid_argument);
+  EXPECT_THROW(run(r, test_maker(), with_udp), Error);
   // --controller with an open-loop scenario; a closed-loop scenario without a controller.
   r = req;
   r.controller = "test-pd";
-  EXPECT_THROW(run(r, test_maker(), default_backends()), config::ConfigError);
+  EXPECT_THROW(run(r, test_maker(), default_backends()), softankle::Error);
   std::string no_ctrl = kHoldScenario;
   no_ctrl.erase(no_ctrl.find("controller:"));
   r = req;
   r.scenario_path = write_file(dir / "noctrl.yaml", no_ctrl);
-  EXPECT_THROW(run(r, test_maker(), default_backends()), config::ConfigError);
+  EXPECT_THROW(run(r, test_maker(), default_backends()), softankle::Error);
   EXPECT_FALSE(fs::exists(dir / "out" / "log.csv")) << "nothing ran";
   EXPECT_EQ(backend_scheme("sim"), "sim");
   EXPECT_EQ(backend_scheme("udp://h:1"), "udp");
@@ -186,11 +198,9 @@ TEST(Run, BackendsAreChosenByScheme) {
   const fs::path dir = temp_dir("scheme");
   BackendMakers makers = default_backends();
   std::string seen;
-  makers["test"] = [&seen](const std::string& spec, const sim::RunSetup& setup, const RunRequest&) {
+  makers["test"] = [&seen](const std::string& spec, const sim::RunSetup& setup, runtime::Clock& clock) {
     seen = spec;
-    SimBackendOptions o;
-    o.follow_wall_clock = true;
-    return std::make_unique<SimBackend>(setup, o);
+    return std::make_unique<SimBackend>(setup, clock);
   };
   RunRequest req;
   req.scenario_path = write_file(dir / "gentle.yaml", kGentleOpenLoop);
@@ -253,13 +263,49 @@ TEST(Run, FaultEndsTheRunWithAReport) {
   EXPECT_TRUE(fs::exists(dir / "out" / "fault_report.csv"));
   const nlohmann::json rep = read_json(out.fault_reports[0]);
   EXPECT_EQ(rep["fault"], out.fault);
-  EXPECT_GT(rep["t_s"].get<double>(), 0.3);
-  EXPECT_LE(rep["t_s"].get<double>(), 0.3 + 0.3 + 0.01) << "ramped down and vented within 300 ms";
+  EXPECT_EQ(rep["rule"], "nonfinite-measurement");
+  // The detection's time and cycle, and the vent's, each its own (the report once gave the vent's as the fault's).
+  EXPECT_NEAR(rep["detected_t_s"].get<double>(), 0.3, 1.5e-3) << "the sample after the NaN's onset";
+  EXPECT_EQ(rep["detected_cycle"].get<std::uint64_t>(), out.stats.first_fault.detect_cycle);
+  EXPECT_GT(rep["vented_t_s"].get<double>(), rep["detected_t_s"].get<double>() + 0.2) << "after the ramp-down";
+  EXPECT_LE(rep["vented_t_s"].get<double>(), rep["detected_t_s"].get<double>() + 0.3) << "within 300 ms";
+  EXPECT_EQ(out.supervisor.rule, "nonfinite-measurement");
+  EXPECT_NEAR(out.supervisor.t_s, rep["detected_t_s"].get<double>(), 1e-12);
   const CsvLog log = read_log_csv(out.log_path);
   EXPECT_EQ(log.rows.back()[col(log, "vent")], 1.0);
   EXPECT_EQ(log.text.back()[col(log, "hw_state")], "faulted");
   const nlohmann::json j = read_json(out.summary_path);
   EXPECT_EQ(j["stop_reason"], "fault");
+  EXPECT_FALSE(j["completed"].get<bool>());
+  EXPECT_EQ(j["supervisor"]["rule"], "nonfinite-measurement");
+  fs::remove_all(dir);
+}
+
+TEST(Run, AnOutputDirectoryAnEarlierRunUsedIsRefusedOrClearedWithOverwrite) {
+  // An earlier faulted run left its fault report there: a clean run must not end up beside it.
+  const fs::path dir = temp_dir("reuse");
+  const std::string faulty = write_file(dir / "nan.yaml", std::string(kHoldScenario) +
+                                        "sensor_faults:\n  - {channel: theta, kind: nan, start_s: 0.3}\n");
+  const std::string clean = write_file(dir / "hold.yaml", kHoldScenario);
+  RunRequest req;
+  req.scenario_path = faulty;
+  req.out_dir = (dir / "out").string();
+  req.fast = true;
+  ASSERT_EQ(run(req, test_maker(), default_backends()).reason, StopReason::kFault);
+  ASSERT_TRUE(fs::exists(dir / "out" / "fault_report.json"));
+  req.scenario_path = clean;
+  try {
+    run(req, test_maker(), default_backends());
+    ADD_FAILURE() << "ran into a used directory";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("not empty"), std::string::npos) << e.what();
+  }
+  EXPECT_TRUE(fs::exists(dir / "out" / "fault_report.json")) << "refused: nothing touched";
+  req.overwrite = true;
+  const RunOutcome out = run(req, test_maker(), default_backends());
+  EXPECT_EQ(out.reason, StopReason::kDuration);
+  EXPECT_FALSE(fs::exists(dir / "out" / "fault_report.json")) << "the old report is gone with --overwrite";
+  EXPECT_FALSE(fs::exists(dir / "out" / "fault_report.csv"));
   fs::remove_all(dir);
 }
 
@@ -429,4 +475,4 @@ trajectory:
 }
 
 }  // namespace
-}  // namespace softankle::runtime
+}  // namespace softankle::experiment

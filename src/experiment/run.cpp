@@ -1,44 +1,31 @@
-#include "softankle/runtime/run.hpp"
+#include "softankle/experiment/run.hpp"
 
 #include <atomic>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
-#include <fstream>
+#include <fmt/format.h>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <stdexcept>
 #include <thread>
 
 #include "softankle/config/loader.hpp"
-#include "softankle/control/trajectory.hpp"
-#include "softankle/model/valve.hpp"
+#include "softankle/core/error.hpp"
+#include "softankle/experiment/output.hpp"
 #include "softankle/runtime/sim_backend.hpp"
 #include "softankle/runtime/udp_backend.hpp"
+#include "json.hpp"
 
-namespace softankle::runtime {
+namespace softankle::experiment {
 
-// ---- open-loop profiles as a controller -------------------------------------------------------------------------
-
-OpenLoopPlayer::OpenLoopPlayer(const sim::OpenLoop& profiles, const model::ValveParams& valve)
-    : profiles_(profiles), valve_(valve) {}
-
-void OpenLoopPlayer::reset(const Measurements& first) noexcept { t0_s_ = first.t_s; }
-
-Status OpenLoopPlayer::step(const Measurements& meas, const control::Reference& ref, double dt,
-                            control::ControlOutput* out) noexcept {
-  (void)ref;
-  (void)dt;
-  const double t = meas.t_s - t0_s_;
-  *out = control::ControlOutput{};
-  for (int i = 0; i < 3; ++i) {
-    const double v = profiles_.muscles[static_cast<std::size_t>(i)].at(t);
-    out->command.voltage_v[i] = profiles_.pressure_mode ? model::valve_voltage_from_pressure(valve_, bar2pa(v)) : v;
-    out->pressure_cmd_pa[i] = model::valve_pressure_from_voltage(valve_, out->command.voltage_v[i]);
-  }
-  out->q_hat = meas.angles_rad;
-  return out->command.voltage_v.allFinite() ? Status::kOk : Status::kNonFinite;
-}
+using runtime::CsvRecordFile;
+using runtime::LiveStatus;
+using runtime::LogRing;
+using runtime::LogWriter;
+using runtime::LogWriterOptions;
+using runtime::RealtimeSetup;
+using runtime::RingSink;
 
 // ---- backends ---------------------------------------------------------------------------------------------------
 
@@ -52,14 +39,12 @@ std::string backend_scheme(const std::string& spec) {
 BackendMakers default_backends() {
   BackendMakers m;
   m["sim"] = [](const std::string&, const sim::RunSetup& setup,
-                const RunRequest& req) -> std::unique_ptr<HardwareInterface> {
-    SimBackendOptions o;
-    o.follow_wall_clock = !req.fast;
-    return std::make_unique<SimBackend>(setup, o);
+                runtime::Clock& clock) -> std::unique_ptr<HardwareInterface> {
+    return std::make_unique<runtime::SimBackend>(setup, clock);
   };
   m["udp"] = [](const std::string& spec, const sim::RunSetup& setup,
-                const RunRequest&) -> std::unique_ptr<HardwareInterface> {
-    return make_udp_backend(spec, setup.truth.integrator.control_period_s);
+                runtime::Clock&) -> std::unique_ptr<HardwareInterface> {
+    return runtime::make_udp_backend(spec, setup.truth.integrator.control_period_s);
   };
   return m;
 }
@@ -71,14 +56,13 @@ RunStatus snapshot(const LiveStatus& l) {
   RunStatus s;
   s.t_s = l.t_s.load(std::memory_order_relaxed);
   s.hw = static_cast<HardwareState>(l.hw_state.load(std::memory_order_relaxed));
-  s.safety = static_cast<SafetyLevel>(l.safety_state.load(std::memory_order_relaxed));
+  s.safety = static_cast<SafetyState>(l.safety_state.load(std::memory_order_relaxed));
   s.stopping = l.stopping.load(std::memory_order_relaxed);
   s.error_deg = rad2deg(l.error_rad.load(std::memory_order_relaxed));
   s.max_error_deg = rad2deg(l.max_error_rad.load(std::memory_order_relaxed));
   for (int i = 0; i < 3; ++i) s.pressure_bar[i] = pa2bar(l.p_pa[i].load(std::memory_order_relaxed));
   s.cycles = l.cycles.load(std::memory_order_relaxed);
   s.overruns = l.overruns.load(std::memory_order_relaxed);
-  s.log_drops = l.log_drops.load(std::memory_order_relaxed);
   const char* f = l.fault.load(std::memory_order_relaxed);
   s.fault = f != nullptr ? f : "";
   return s;
@@ -90,95 +74,79 @@ void set_period(model::RobotParams* r, double period) {
 }
 }  // namespace
 
-RunOutcome run(const RunRequest& req, const experiment::ControllerMaker& maker, const BackendMakers& backends,
+RunOutcome run(const RunRequest& req, const runtime::ControllerMaker& maker, const BackendMakers& backends,
                const RunHooks& hooks) {
   namespace fs = std::filesystem;
   // 1. Everything that can be wrong with the input, before anything moves.
-  if (req.out_dir.empty()) throw std::invalid_argument("an output directory is required (--out DIR)");
+  if (req.out_dir.empty()) throw Error(Problem{"", "--out", "", "an output directory"});
   const std::string scheme = backend_scheme(req.backend);
   const auto bm = backends.find(scheme);
   if (bm == backends.end()) {
     std::string known;
     for (const auto& [k, v] : backends) known += (known.empty() ? "" : ", ") + (k == "sim" ? k : k + "://...");
-    throw std::invalid_argument("backend '" + req.backend + "' is not available (available: " + known + ")");
+    throw Error(Problem{"", "--backend", req.backend, "one of: " + known, 0, "not an available backend"});
   }
-  if (req.fast && scheme != "sim") throw std::invalid_argument("--fast runs on simulated time: sim backend only");
+  if (req.fast && scheme != "sim") {
+    throw Error(Problem{"", "--fast", "", "the sim backend (fast mode runs on simulated time)", 0,
+                        "not with the " + scheme + " backend"});
+  }
   if (!(req.rate_hz == 0.0 || (req.rate_hz >= 100.0 && req.rate_hz <= 10000.0))) {
-    throw std::invalid_argument("rate " + std::to_string(req.rate_hz) + " Hz: accepted 100 to 10000 Hz");
+    throw Error(Problem{"", "--rate", fmt::format("{}", req.rate_hz), "100 to 10000 Hz"});
   }
-  if (!std::isfinite(req.duration_s)) throw std::invalid_argument("duration must be a finite number of seconds");
+  if (!std::isfinite(req.duration_s)) {
+    throw Error(Problem{"", "--duration", fmt::format("{}", req.duration_s), "a finite number of seconds"});
+  }
 
-  sim::Scenario scenario = sim::load_scenario(req.scenario_path);
+  sim::Scenario scenario = config::load_scenario(req.scenario_path);
   if (req.duration_s >= 0.0) scenario.duration_s = req.duration_s;
-  sim::RunSetup setup = sim::prepare_run(scenario);
+  sim::RunSetup setup = config::prepare_run(scenario);
   if (req.rate_hz > 0.0) {
     set_period(&setup.truth, 1.0 / req.rate_hz);
     set_period(&setup.nominal, 1.0 / req.rate_hz);
   }
-  const double period = setup.truth.integrator.control_period_s;
+  runtime::RunPlan plan = runtime::plan_run(setup, req.controller, req.controller_file, maker);
+  // The output directory is checked (new, empty, or --overwrite) before the robot is brought up.
+  prepare_output_dir(req.out_dir, {"log.csv", "summary.json", "fault_report*"}, req.overwrite);
 
-  std::unique_ptr<control::Controller> controller;
-  std::optional<control::Trajectory> trajectory;
-  std::string controller_name;
-  if (scenario.trajectory) {
-    controller_name = !req.controller.empty() ? req.controller : scenario.controller;
-    if (controller_name.empty()) {
-      throw config::ConfigError({{scenario.file, "controller", "",
-                                  "a controller for this closed-loop scenario: give --controller NAME or a "
-                                  "'controller:' key"}});
-    }
-    trajectory = experiment::make_trajectory(scenario, setup.subject ? setup.subject->rom : model::RangeOfMotion{});
-    controller = maker(controller_name, req.controller_file, setup);
-    if (!controller) throw std::invalid_argument("controller '" + controller_name + "' could not be built");
-  } else if (scenario.open_loop) {
-    if (!req.controller.empty()) {
-      throw config::ConfigError({{scenario.file, "trajectory", "",
-                                  "a 'trajectory' section: --controller needs a closed-loop scenario (this one is "
-                                  "open loop)"}});
-    }
-    controller = std::make_unique<OpenLoopPlayer>(*scenario.open_loop, setup.truth.valve);
-    controller_name = "open-loop";
+  std::unique_ptr<runtime::Clock> clock;
+  if (req.fast) {
+    clock = std::make_unique<runtime::SimulatedClock>();
   } else {
-    throw config::ConfigError({{scenario.file, "trajectory", "", "a 'trajectory' or an 'open_loop' section"}});
+    clock = std::make_unique<runtime::MonotonicClock>();
   }
-  std::unique_ptr<HardwareInterface> hw = bm->second(req.backend, setup, req);
-  if (!hw) throw std::runtime_error("the " + scheme + " backend could not be built");
+  std::unique_ptr<HardwareInterface> hw = bm->second(req.backend, setup, *clock);
+  if (!hw) throw Error("the " + scheme + " backend could not be built");
   // Whatever happens from here on, the robot ends vented and its I/O closed (a no-op after the normal shutdown).
   struct ShutdownGuard {
     HardwareInterface* hw;
     ~ShutdownGuard() { hw->shutdown(); }
   } shutdown_guard{hw.get()};
-  const model::RangeOfMotion rom = setup.subject ? setup.subject->rom : model::RangeOfMotion{};
-  std::unique_ptr<SafetyFilter> safety = make_safety_filter(setup.nominal, rom, trajectory.has_value());
 
   // 2. Output: the log file exists (with its header) before the first cycle.
-  std::error_code ec;
-  fs::create_directories(req.out_dir, ec);
-  if (ec) throw std::runtime_error("cannot create output directory " + req.out_dir + ": " + ec.message());
   RunOutcome out;
   out.scenario = scenario.name;
-  out.controller = controller_name;
+  out.controller = plan.controller_name;
   out.backend = req.backend;
   out.log_path = (fs::path(req.out_dir) / "log.csv").string();
   out.summary_path = (fs::path(req.out_dir) / "summary.json").string();
-  CsvFileSink sink(out.log_path);
+  std::unique_ptr<CsvRecordFile> file;
+  try {
+    file = std::make_unique<CsvRecordFile>(out.log_path);
+  } catch (const std::exception& e) {
+    throw Error(Problem{out.log_path, "", "", "", 0, e.what()});
+  }
   LogRing ring(std::max<std::size_t>(16, req.ring_capacity));
   LogWriterOptions wo;
   wo.fault_history = req.fault_history;
   wo.fault_dir = req.out_dir;
-  LogWriter writer(ring, sink, wo);
+  LogWriter writer(ring, *file, wo);
+  RingSink sink(ring, /*wait_when_full=*/req.fast);
 
-  LoopConfig lc;
-  lc.period_s = period;
-  lc.realtime = !req.fast;
-  lc.duration_s = scenario.duration_s;
-  lc.geometry = setup.nominal.geometry;
-  lc.wait_for_log = req.fast;
-  Loop loop(lc, *hw, *controller, *safety, trajectory ? &*trajectory : nullptr, &ring);
+  Loop loop(plan.loop, *clock, *hw, *plan.controller, plan.supervisor, plan.trajectory_ptr(), &sink);
 
   // 3. Bring the robot up (configured: sensors read, vented; then active).
   std::string err;
-  if (!loop.prepare(&err)) throw std::runtime_error(err);
+  if (!loop.prepare(&err)) throw Error(err);
 
   // 4. Threads first (they must not inherit a real-time priority), then the real-time setup of this thread.
   writer.start();
@@ -198,7 +166,9 @@ RunOutcome run(const RunRequest& req, const experiment::ControllerMaker& maker, 
       auto next = std::chrono::steady_clock::now();
       while (!done.load(std::memory_order_acquire)) {
         if (std::chrono::steady_clock::now() >= next && loop.live().cycles.load(std::memory_order_relaxed) > 0) {
-          hooks.on_status(snapshot(loop.live()));
+          RunStatus st = snapshot(loop.live());
+          st.log_drops = ring.dropped();
+          hooks.on_status(st);
           next += std::chrono::duration_cast<std::chrono::steady_clock::duration>(
               std::chrono::duration<double>(std::max(0.02, req.status_interval_s)));
         }
@@ -208,43 +178,47 @@ RunOutcome run(const RunRequest& req, const experiment::ControllerMaker& maker, 
   }
   bool fifo = false;
   if (!req.fast) {
-    const RealtimeSetup rt = enable_realtime(req.realtime_setup, req.realtime_setup ? req.rt_priority : 0);
+    const RealtimeSetup rt = runtime::enable_realtime(req.realtime_setup, req.realtime_setup ? req.rt_priority : 0);
     fifo = rt.fifo;
     out.realtime_message = rt.message;
     if (hooks.on_message) hooks.on_message(rt.message);
   }
   if (hooks.on_start) hooks.on_start(loop);
   out.reason = loop.run();
-  if (fifo) restore_normal_scheduling();
+  if (fifo) runtime::restore_normal_scheduling();
   if (hooks.on_end) hooks.on_end();
   done.store(true, std::memory_order_release);
   if (status.joinable()) status.join();
-  if (hooks.on_status) hooks.on_status(snapshot(loop.live()));
-  writer.stop();  // drains the ring to the last cycle and fsyncs
+  if (hooks.on_status) {
+    RunStatus st = snapshot(loop.live());
+    st.log_drops = ring.dropped();
+    hooks.on_status(st);
+  }
+  writer.stop();  // drains the ring to the last cycle and syncs
   if (hw->state() == HardwareState::kActive) hw->deactivate();
 
   out.stats = loop.stats();
   out.health = hw->health();
+  out.supervisor = supervisor_outcome(out.stats);
   out.log = writer.stats();
   out.ring_dropped = ring.dropped();
   out.fault_reports = writer.fault_reports();
-  if (out.reason == StopReason::kFault) {
-    out.fault = safety->fault_name()[0] != '\0' ? safety->fault_name() : hw->fault_reason();
-  } else if (safety->state() != SafetyLevel::kOk) {
-    out.fault_during_stop = safety->fault_name();  // raised while the stop ramp was running, not yet latched
-  }
+  if (out.reason == StopReason::kFault) out.fault = out.supervisor.text.empty() ? hw->fault_reason() : out.supervisor.text;
+  out.fault_during_stop = out.supervisor.during_stop;
   hw->shutdown();  // a last vent to the box
-  if (const auto* udp = dynamic_cast<const UdpBackend*>(hw.get())) out.link = udp->link();  // that vent included
+  if (const auto* udp = dynamic_cast<const runtime::UdpBackend*>(hw.get())) out.link = udp->link();  // that vent included
 
   nlohmann::json j;
   j["scenario"] = scenario.name;
   j["scenario_file"] = scenario.file;
   j["backend"] = req.backend;
-  j["controller"] = controller_name;
+  j["controller"] = plan.controller_name;
   j["mode"] = req.fast ? "fast" : "real-time";
-  j["period_s"] = period;
+  j["period_s"] = plan.loop.period_s;
   j["duration_s"] = scenario.duration_s;
+  j["completed"] = out.reason == StopReason::kDuration;
   j["stop_reason"] = to_string(out.reason);
+  j["supervisor"] = out.supervisor;
   if (!out.fault.empty()) j["fault"] = out.fault;
   if (!out.fault_during_stop.empty()) j["fault_during_stop"] = out.fault_during_stop;
   if (!req.fast) j["realtime"] = out.realtime_message;
@@ -258,9 +232,12 @@ RunOutcome run(const RunRequest& req, const experiment::ControllerMaker& maker, 
   j["faults"] = s.faults;
   j["log"] = {{"file", out.log_path},
               {"records_written", out.log.written},
+              {"records_lost", out.log.lost},
               {"records_dropped", out.ring_dropped},
               {"flushes", out.log.flushes},
-              {"errors", out.log.sink_errors}};
+              {"errors", out.log.sink_errors},
+              {"first_error", out.log.first_error},
+              {"complete", out.log.sink_errors == 0 && out.log.lost == 0 && out.ring_dropped == 0}};
   j["fault_reports"] = out.fault_reports;
   const HardwareHealth& h = out.health;
   j["hardware"] = {{"reads", h.reads},   {"stale_reads", h.stale_reads},     {"writes", h.writes},
@@ -269,7 +246,9 @@ RunOutcome run(const RunRequest& req, const experiment::ControllerMaker& maker, 
     const UdpLinkStats& l = *out.link;
     nlohmann::json by_status = nlohmann::json::object();
     for (std::size_t i = 0; i < l.rejected_by_status.size(); ++i) {
-      if (l.rejected_by_status[i] > 0) by_status[to_string(static_cast<FrameStatus>(i))] = l.rejected_by_status[i];
+      if (l.rejected_by_status[i] > 0) {
+        by_status[runtime::to_string(static_cast<runtime::FrameStatus>(i))] = l.rejected_by_status[i];
+      }
     }
     j["link"] = {{"datagrams", l.datagrams},
                  {"measurements", l.measurements},
@@ -302,10 +281,12 @@ RunOutcome run(const RunRequest& req, const experiment::ControllerMaker& maker, 
   j["stop"] = {{"started_s", s.stop_started_s}, {"vented_s", s.vented_at_s},
                {"ramp_s", s.stop_started_s >= 0.0 && s.vented_at_s >= 0.0 ? s.vented_at_s - s.stop_started_s : -1.0}};
   out.summary_json = j.dump(2);
-  std::ofstream f(out.summary_path, std::ios::trunc);
-  f << out.summary_json << "\n";
-  if (!f) throw std::runtime_error("cannot write " + out.summary_path);
+  try {
+    write_file(out.summary_path, out.summary_json + "\n");
+  } catch (const std::exception& e) {
+    out.summary_error = e.what();  // the run is over and the robot vented: reported, not thrown
+  }
   return out;
 }
 
-}  // namespace softankle::runtime
+}  // namespace softankle::experiment
