@@ -40,18 +40,48 @@ if(SOFTANKLE_SANITIZE)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
-file(GLOB_RECURSE SOFTANKLE_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/*.cpp)
-add_library(softankle STATIC ${SOFTANKLE_SOURCES})
+# ---- the library, one static library per layer (docs/architecture.md) ----------------------------------------
+# Each layer links only the layers below it; cmake/check_layers.cmake fails the build when a file includes a header of
+# a layer above its own (or another layer's private header), so the order cannot rot silently.
+set(SOFTANKLE_LAYERS core model control sim runtime config experiment)
+set(previous "")
+foreach(layer ${SOFTANKLE_LAYERS})
+  file(GLOB_RECURSE layer_sources CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/${layer}/*.cpp)
+  add_library(softankle_${layer} STATIC ${layer_sources})
+  add_library(softankle::${layer} ALIAS softankle_${layer})
+  target_include_directories(softankle_${layer} PUBLIC
+    $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+    $<INSTALL_INTERFACE:include>)
+  target_link_libraries(softankle_${layer} PRIVATE $<BUILD_INTERFACE:softankle_warnings>)
+  if(previous)
+    target_link_libraries(softankle_${layer} PUBLIC softankle_${previous})
+  endif()
+  target_compile_definitions(softankle_${layer} PRIVATE SOFTANKLE_VERSION="${PROJECT_VERSION}"
+                                                         SOFTANKLE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  set_target_properties(softankle_${layer} PROPERTIES POSITION_INDEPENDENT_CODE ON EXPORT_NAME ${layer})
+  set(previous ${layer})
+endforeach()
+target_link_libraries(softankle_core PUBLIC Eigen3::Eigen Threads::Threads)
+target_compile_definitions(softankle_core PUBLIC EIGEN_MPL2_ONLY)
+target_link_libraries(softankle_control PRIVATE fmt::fmt)
+target_link_libraries(softankle_runtime PRIVATE nlohmann_json::nlohmann_json fmt::fmt)
+target_link_libraries(softankle_config PRIVATE yaml-cpp fmt::fmt)
+target_link_libraries(softankle_experiment PRIVATE nlohmann_json::nlohmann_json fmt::fmt)
+# The whole library: softankle::softankle.
+add_library(softankle INTERFACE)
 add_library(softankle::softankle ALIAS softankle)
-target_include_directories(softankle PUBLIC
-  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
-  $<INSTALL_INTERFACE:include>)
-target_link_libraries(softankle PUBLIC Eigen3::Eigen Threads::Threads
-                      PRIVATE yaml-cpp fmt::fmt nlohmann_json::nlohmann_json $<BUILD_INTERFACE:softankle_warnings>)
-target_compile_definitions(softankle PUBLIC EIGEN_MPL2_ONLY
-                           PRIVATE SOFTANKLE_VERSION="${PROJECT_VERSION}"
-                                   SOFTANKLE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-set_target_properties(softankle PROPERTIES POSITION_INDEPENDENT_CODE ON EXPORT_NAME softankle)
+target_link_libraries(softankle INTERFACE softankle_experiment)
+set_target_properties(softankle PROPERTIES EXPORT_NAME softankle)
+
+# The layer check, part of every build (and a test, which also shows that it catches an upward include).
+add_custom_target(softankle_layer_check ALL
+  COMMAND ${CMAKE_COMMAND} -DROOT=${PROJECT_SOURCE_DIR} -DLAYERS="${SOFTANKLE_LAYERS}"
+          -P ${PROJECT_SOURCE_DIR}/cmake/check_layers.cmake
+  COMMENT "Checking that every layer includes only the layers below it"
+  VERBATIM)
+foreach(layer ${SOFTANKLE_LAYERS})
+  add_dependencies(softankle_${layer} softankle_layer_check)
+endforeach()
 
 if(SOFTANKLE_BUILD_APPS)
   find_package(CLI11 REQUIRED)
@@ -73,7 +103,8 @@ endif()
 # ---- install + export: find_package(softankle) gives softankle::softankle
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
-install(TARGETS softankle EXPORT softankleTargets
+list(TRANSFORM SOFTANKLE_LAYERS PREPEND softankle_ OUTPUT_VARIABLE SOFTANKLE_LAYER_TARGETS)
+install(TARGETS softankle ${SOFTANKLE_LAYER_TARGETS} EXPORT softankleTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(DIRECTORY include/softankle DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(DIRECTORY config scenarios DESTINATION ${CMAKE_INSTALL_DATADIR}/softankle)

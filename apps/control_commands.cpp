@@ -5,6 +5,7 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 
+#include "softankle/config/loader.hpp"
 #include "commands.hpp"
 #include "softankle/control/factory.hpp"
 
@@ -12,7 +13,7 @@ namespace softankle::apps {
 
 namespace {
 int cmd_gains_check(const std::string& file, bool json) {
-  const std::vector<control::GainCondition> conds = control::gains_check(file);
+  const std::vector<control::GainCondition> conds = config::gains_check(file);
   int failing = 0;
   for (const auto& c : conds) failing += c.holds ? 0 : 1;
   if (json) {

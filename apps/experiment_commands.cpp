@@ -12,10 +12,12 @@
 #include <sstream>
 #include <thread>
 
+#include "softankle/config/loader.hpp"
 #include "commands.hpp"
 #include "softankle/control/factory.hpp"
 #include "softankle/experiment/figures.hpp"
 #include "softankle/experiment/report.hpp"
+#include "softankle/experiment/output.hpp"
 #include "softankle/experiment/reproduce.hpp"
 
 namespace softankle::apps {
@@ -111,7 +113,9 @@ struct ReproduceArgs {
   std::string subjects = "1,2,3,4,5";
   std::string experiments;
   std::string sweep;
-  long long seed = 1;
+  long long seed = -1;     ///< -1: the scenario files' own
+  int periods = 0;         ///< 0: the scenario files' own
+  double frequency_hz = 0.0;  ///< 0: the scenario files' own
   bool quiet = false;
   bool no_figures = false;
   bool no_logs = false;
@@ -149,19 +153,17 @@ int cmd_reproduce(ReproduceArgs a) {
   if (!a.sweep.empty()) {
     try {
       o.sweep_frequencies_hz = experiment::parse_frequency_list(a.sweep);
-    } catch (const std::invalid_argument& e) {
+    } catch (const Error& e) {
       throw Error(std::string("--sweep-frequency: ") + e.what());
     }
   }
-  o.protocol.seed = static_cast<std::uint64_t>(a.seed);
+  if (a.seed >= 0) o.overrides.seed = static_cast<std::uint64_t>(a.seed);
+  if (a.periods > 0) o.overrides.periods = a.periods;
+  if (a.frequency_hz > 0.0) o.overrides.frequency_hz = a.frequency_hz;
   o.figures = !a.no_figures;
   o.write_logs = !a.no_logs;
-  try {
-    experiment::validate(o);
-  } catch (const std::invalid_argument& e) {
-    throw Error(e.what());
-  }
-  const auto res = experiment::reproduce(o, experiment::default_controller_maker(), progress_printer(a.quiet, "reproduce"));
+  experiment::validate(o);
+  const auto res = experiment::reproduce(o, config::default_controller_maker(), progress_printer(a.quiet, "reproduce"));
   fmt::print("reproduce: {} runs of {} in {:.1f} s ({:.1f} s runs, {:.1f} s figures)\n", res.runs.size(),
              join(o.controllers, ", "),
              res.total_wall_s, res.runs_wall_s, res.figures_wall_s);
@@ -188,34 +190,23 @@ int cmd_sweep(ReproduceArgs a, const std::string& spec) {
   o.controllers = parse_controllers(a.controllers);
   try {
     o.sweep_frequencies_hz = experiment::parse_frequency_list(spec);
-  } catch (const std::invalid_argument& e) {
+  } catch (const Error& e) {
     throw Error(std::string("--frequencies: ") + e.what());
   }
-  o.protocol.seed = static_cast<std::uint64_t>(a.seed);
-  try {
-    experiment::validate(o);
-  } catch (const std::invalid_argument& e) {
-    throw Error(e.what());
-  }
-  const auto sw = experiment::sweep_frequency(o, experiment::default_controller_maker(), progress_printer(a.quiet, "sweep"));
-  std::error_code ec;
-  std::filesystem::create_directories(o.out_dir, ec);
-  if (ec) throw std::runtime_error("cannot create output directory " + o.out_dir + ": " + ec.message());
+  if (a.seed >= 0) o.overrides.seed = static_cast<std::uint64_t>(a.seed);
+  if (a.periods > 0) o.overrides.periods = a.periods;
+  experiment::validate(o);
+  experiment::prepare_output_dir(o.out_dir, {"sweep.md", "sweep.json", "figures"}, o.overwrite);
+  const auto sw = experiment::sweep_frequency(o, config::default_controller_maker(), progress_printer(a.quiet, "sweep"));
   std::vector<std::string> warnings;
   const bool fig = !a.no_figures && experiment::write_sweep_figure(sw, o.out_dir, "figures/sweep.png", &warnings);
   const std::string md = (std::filesystem::path(o.out_dir) / "sweep.md").string();
   const std::string js = (std::filesystem::path(o.out_dir) / "sweep.json").string();
-  {
-    std::ofstream f(md);
-    f << "# Frequency sweep on the simulated robot\n\n" << experiment::render_sweep_markdown(sw, fig ? "figures/sweep.png" : "");
-    if (!f) throw std::runtime_error("cannot write " + md);
-  }
+  experiment::write_file(md, "# Frequency sweep on the simulated robot\n\n" +
+                                 experiment::render_sweep_markdown(sw, fig ? "figures/sweep.png" : ""));
   const std::string json = experiment::render_sweep_json(sw);
   for (const std::string& path : {js, o.json_path}) {
-    if (path.empty()) continue;
-    std::ofstream f(path);
-    f << json;
-    if (!f) throw std::runtime_error("cannot write " + path);
+    if (!path.empty()) experiment::write_file(path, json);
   }
   for (const auto& [c, f] : sw.breakdown_hz) {
     fmt::print("{}: {}\n", c, f > 0.0 ? fmt::format("tracking breaks down at {:.3g} Hz (worst-axis ME > {:g} %)", f,
@@ -231,8 +222,13 @@ int cmd_sweep(ReproduceArgs a, const std::string& spec) {
 void add_common(CLI::App* sub, const std::shared_ptr<ReproduceArgs>& a) {
   auto& o = a->options;
   sub->add_option("--controllers", a->controllers, "comma-separated controllers (default bs-smc,abs-smc)");
-  sub->add_option("--seed", a->seed, "seed of every run (default 1)")->check(CLI::Range(0LL, 2147483647LL));
-  sub->add_option("--periods", o.protocol.periods, "evaluated periods of the sine (default 4)")->check(CLI::Range(1, 100));
+  sub->add_option("--seed", a->seed, "seed of every run (default: the scenario files', 1)")
+      ->check(CLI::Range(0LL, 2147483647LL));
+  sub->add_option("--periods", a->periods, "evaluated periods of the sine (default: the scenario files', 4)")
+      ->check(CLI::Range(1, 100));
+  sub->add_option("--scenarios", o.scenario_dir,
+                  "directory of the experiments' scenario files (default: the shipped scenarios/)");
+  sub->add_flag("--overwrite", o.overwrite, "replace an earlier result in the output directory");
   sub->add_option("--jobs", o.jobs, "worker threads (default: the available cores)")->check(CLI::Range(0u, 256u));
   sub->add_option("--json", o.json_path, "also write the summary JSON to this file");
   sub->add_flag("--no-figures", a->no_figures, "write no PNG figures");
@@ -249,7 +245,7 @@ void add_experiment_commands(CLI::App& app, Registry& reg) {
     sub->add_option("--out", a->options.out_dir, "output directory (default results)");
     add_common(sub, a);
     sub->add_option("--subjects", a->subjects, "comma-separated subject ids 1..5, or none (default 1,2,3,4,5)");
-    sub->add_option("--frequency-hz", a->options.protocol.frequency_hz, "the sine's frequency (default 0.1 Hz)")
+    sub->add_option("--frequency-hz", a->frequency_hz, "the sine's frequency (default: the scenario files', 0.1 Hz)")
         ->check(CLI::Range(0.001, 5.0));
     sub->add_option("--experiments", a->experiments,
                     "comma-separated subset of step, sine-no-subject, sine-subject, disturbance (default all)");

@@ -13,6 +13,7 @@
 
 #include <filesystem>
 
+#include "softankle/config/loader.hpp"
 #include "commands.hpp"
 #include "softankle/experiment/simulate.hpp"
 #include "softankle/experiment/run.hpp"
@@ -108,7 +109,7 @@ int cmd_run(experiment::RunRequest req, bool quiet, bool json) {
   install_stop_handlers();
 
   const experiment::RunOutcome out =
-      experiment::run(req, experiment::default_controller_maker(), backends(), hooks);
+      experiment::run(req, config::default_controller_maker(), backends(), hooks);
   line.done();
   if (json) {
     std::puts(out.summary_json.c_str());

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <memory>
 
+#include "softankle/config/loader.hpp"
 #include "commands.hpp"
 #include "progress.hpp"
 #include "softankle/experiment/simulate.hpp"
@@ -14,7 +15,7 @@ namespace {
 int cmd_simulate(const experiment::SimulateRequest& req, bool json, bool quiet) {
   if (req.out_dir.empty()) throw Error("--out DIR is required (the log and the summary are written there)");
   ProgressLine bar("simulate", quiet);
-  const auto out = experiment::simulate(req, experiment::default_controller_maker(),
+  const auto out = experiment::simulate(req, config::default_controller_maker(),
                                         [&](double f) { bar.update(f); });
   bar.done();
   const int rc = out.supervisor.stopped() ? 1 : 0;  // 1: the supervisor stopped the run, as `run` does

@@ -6,6 +6,7 @@
 
 #include <filesystem>
 
+#include "softankle/config/loader.hpp"
 #include "softankle/experiment/reproduce.hpp"
 #include "softankle/experiment/simulate.hpp"
 
@@ -32,7 +33,7 @@ double cpu_seconds() {
 }
 
 void run(benchmark::State& state, ReproduceOptions o) {
-  const auto maker = softankle::experiment::default_controller_maker();
+  const auto maker = softankle::config::default_controller_maker();
   for (auto _ : state) {
     const double cpu0 = cpu_seconds();
     const auto r = softankle::experiment::reproduce(o, maker);
@@ -86,7 +87,7 @@ void BM_OneSineRunNoLog(benchmark::State& state) {
   req.scenario_path = std::string(SOFTANKLE_SOURCE_DIR) + "/scenarios/sine-subject-1.yaml";
   req.controller = "abs-smc";
   req.keep_records = false;
-  const auto maker = softankle::experiment::default_controller_maker();
+  const auto maker = softankle::config::default_controller_maker();
   for (auto _ : state) {
     const auto out = softankle::experiment::simulate(req, maker);
     benchmark::DoNotOptimize(out.metrics.angle_me_deg.data());

@@ -45,7 +45,7 @@ inline control::Trajectory bench_trajectory() {
 /// label).
 inline std::unique_ptr<control::Controller> bench_controller(const sim::RunSetup& setup, std::string* label) {
   try {
-    auto c = experiment::default_controller_maker()("abs-smc-bounded", "", setup);
+    auto c = config::default_controller_maker()("abs-smc-bounded", "", setup);
     if (c) {
       *label = "abs-smc-bounded";
       return c;

@@ -2,7 +2,8 @@
 # four cycles after a 2-s approach. In each cycle a force acts at the toe end of the platform (r' = [0.12, 0, 0] m,
 # moving frame) along Z, from the crest of phi_d on (t = 2 + 10 k s): phase i none, ii 10 N for 2 s, iii 30 N for
 # 2 s, iv 30 N for 3 s. After the crest phi_d falls, so the toe rises (z_toe = -0.12 sin phi); the force points
-# down (-Z) to hold it back. No subject.
+# down (-Z) to hold it back. No subject. `softankle reproduce` runs this file (its flags may change the frequency and
+# the seed; the forces follow the cycles).
 #   softankle simulate scenarios/disturbance.yaml --controller abs-smc --out out/disturbance
 name: disturbance
 description: 'disturbance-test sine, f = 0.1 Hz, toe resistance: i none, ii 10 N 2 s, iii 30 N 2 s, iv 30 N 3 s'
@@ -14,8 +15,11 @@ trajectory:
   frequency_hz: 0.1
   approach_s: 2.0
 evaluate_from_s: 2.0
-resistance:
-  # phase i (2-12 s): none
-  - {start_s: 12.0, duration_s: 2.0, force_n: [0.0, 0.0, -10.0], point_m: [0.12, 0.0, 0.0]}  # phase ii
-  - {start_s: 22.0, duration_s: 2.0, force_n: [0.0, 0.0, -30.0], point_m: [0.12, 0.0, 0.0]}  # phase iii
-  - {start_s: 32.0, duration_s: 3.0, force_n: [0.0, 0.0, -30.0], point_m: [0.12, 0.0, 0.0]}  # phase iv
+resistance_cycles:         # one phase per cycle of phi_d after the approach (the paper's Table 6)
+  onset_phase_deg: 0.0     # each force from the crest of phi_d on: t = 2 + 10 k s
+  point_m: [0.12, 0.0, 0.0]
+  phases:                  # along Z, its sign against the toe's desired motion (down here: the toe rises)
+    - {force_n: 0.0}                      # phase i: none
+    - {force_n: 10.0, duration_s: 2.0}    # phase ii
+    - {force_n: 30.0, duration_s: 2.0}    # phase iii
+    - {force_n: 30.0, duration_s: 3.0}    # phase iv

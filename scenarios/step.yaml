@@ -1,6 +1,5 @@
 # The paper's step response (section 4.1): the platform holds the home pose for 10 s, then the desired pose jumps
-# to theta = 10 deg, phi = 10 deg; the run ends at 20 s. `softankle reproduce` builds the same run in code
-# (experiment::make_scenario) and a test checks that the two agree.
+# to theta = 10 deg, phi = 10 deg; the run ends at 20 s. `softankle reproduce` runs this file.
 #   softankle simulate scenarios/step.yaml --controller bs-smc --out out/step
 name: step
 description: step from the home pose to theta = phi = 10 deg at t = 10 s (paper section 4.1, Figure 5)

@@ -11,3 +11,12 @@ if(TARGET softankle_cli)
 endif()
 include(GoogleTest)
 gtest_discover_tests(softankle_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+
+# The layer order (cmake/check_layers.cmake): the tree holds it, and the check catches what breaks it.
+add_test(NAME LayerCheck.TheTreeHoldsTheLayerOrder
+         COMMAND ${CMAKE_COMMAND} -DROOT=${PROJECT_SOURCE_DIR} "-DLAYERS=${SOFTANKLE_LAYERS}"
+                 -P ${PROJECT_SOURCE_DIR}/cmake/check_layers.cmake)
+add_test(NAME LayerCheck.CatchesUpwardAndPrivateIncludes
+         COMMAND ${CMAKE_COMMAND} -DCHECK=${PROJECT_SOURCE_DIR}/cmake/check_layers.cmake
+                 -DWORK=${CMAKE_CURRENT_BINARY_DIR}/layer-check-tree
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/layers/check_layers_test.cmake)

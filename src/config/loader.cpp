@@ -353,6 +353,22 @@ sim::RunSetup prepare_run(const sim::Scenario& scenario) {
                         "a subject id listed in " + s.subjects_file});
     }
   }
+  if (scenario.cycle_resistance) {  // the forces per cycle, on this run's trajectory
+    if (!scenario.trajectory) {
+      throw Error(Problem{scenario.file, "resistance_cycles", "", "a closed-loop scenario with a periodic trajectory"});
+    }
+    const control::Trajectory tr =
+        control::make_trajectory(*scenario.trajectory, scenario.initial_pose_rad, scenario.duration_s,
+                                 s.subject ? s.subject->rom : model::RangeOfMotion{});
+    try {
+      for (const auto& w : sim::expand_cycle_resistance(*scenario.cycle_resistance, tr)) s.scenario.resistance.push_back(w);
+    } catch (const Error& e) {
+      std::vector<Problem> problems = e.problems();
+      for (auto& p : problems) p.file = scenario.file;
+      throw Error(problems);
+    }
+    s.scenario.cycle_resistance.reset();  // expanded
+  }
   return s;
 }
 

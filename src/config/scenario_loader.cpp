@@ -16,7 +16,6 @@ using sim::OpenLoop;
 using sim::Profile;
 using sim::ResistanceWindow;
 using sim::Scenario;
-using sim::TrajectorySpec;
 
 namespace {
 
@@ -116,6 +115,97 @@ Profile read_profile(YamlReader& r, const Node& n, const config::Range& range, c
   return p;
 }
 
+
+// The `trajectory:` section: its kind by its one name (control::parse_trajectory_kind), then that kind's keys, angles
+// in degrees, into its parameter struct in SI units.
+control::TrajectorySpec read_trajectory(YamlReader& r, const Node& tr, const std::string& path) {
+  using namespace control;
+  TrajectorySpec t;
+  const std::string name = r.choice(tr, "kind", trajectory_kind_names());
+  TrajectoryKind kind = TrajectoryKind::kSine;
+  parse_trajectory_kind(name, &kind);
+  const Range ang = closed(-45.0, 45.0);
+  const Range amp = closed(0.0, 45.0);
+  const Range freq = left_open(0.0, 5.0);
+  const double d2r = kPi / 180.0;
+  auto deg2 = [&](const std::string& key, const Vec2& fallback_deg) {
+    return (r.has(tr, key) ? r.vec2(tr, key, ang) : fallback_deg) * d2r;
+  };
+  auto deg1 = [&](const std::string& key, const Range& range, double fallback_deg) {
+    return r.number_or(tr, key, range, fallback_deg) * d2r;
+  };
+  switch (kind) {
+    case TrajectoryKind::kHold: t.params = HoldParams{r.vec2(tr, "pose_deg", ang) * d2r, 1.0}; break;
+    case TrajectoryKind::kStep: {
+      StepParams p;
+      p.q0_rad = r.vec2(tr, "from_deg", ang) * d2r;
+      p.q1_rad = r.vec2(tr, "to_deg", ang) * d2r;
+      p.t_step_s = r.number(tr, "step_time_s", non_negative());
+      t.params = p;
+      break;
+    }
+    case TrajectoryKind::kSine: {
+      SineParams p;
+      p.amplitude_rad = r.vec2(tr, "amplitude_deg", amp) * d2r;
+      p.frequency_hz = Vec2::Constant(r.number(tr, "frequency_hz", freq));
+      p.phase_rad = (r.has(tr, "phase_deg") ? r.vec2(tr, "phase_deg", closed(-360.0, 360.0)) : Vec2(0.0, 90.0)) * d2r;
+      p.offset_rad = deg2("offset_deg", Vec2::Zero());
+      t.params = p;
+      break;
+    }
+    case TrajectoryKind::kPaperSine:
+    case TrajectoryKind::kDisturbanceSine: {
+      PaperSineParams p;
+      p.amplitude_rad = r.number(tr, "amplitude_deg", amp) * d2r;
+      p.frequency_hz = r.number(tr, "frequency_hz", freq);
+      if (kind == TrajectoryKind::kPaperSine) {
+        t.params = p;
+      } else {
+        t.params = DisturbanceSineParams{p};
+      }
+      break;
+    }
+    case TrajectoryKind::kDorsiPlantarflexion:
+    case TrajectoryKind::kInversionEversion: {
+      AxisExerciseParams p;
+      p.amplitude_rad = r.number(tr, "amplitude_deg", amp) * d2r;
+      p.frequency_hz = r.number(tr, "frequency_hz", freq);
+      p.centre_rad = deg1("centre_deg", ang, 0.0);
+      p.other_axis_rad = deg1("other_axis_deg", ang, 0.0);
+      p.phase_rad = deg1("phase_deg", closed(-360.0, 360.0), 0.0);
+      if (kind == TrajectoryKind::kDorsiPlantarflexion) {
+        t.params = DorsiPlantarflexionParams{p};
+      } else {
+        t.params = InversionEversionParams{p};
+      }
+      break;
+    }
+    case TrajectoryKind::kCircumduction: {
+      CircumductionParams p;
+      p.radius_rad = r.vec2(tr, "radius_deg", amp) * d2r;
+      p.centre_rad = deg2("centre_deg", Vec2::Zero());
+      p.frequency_hz = r.number(tr, "frequency_hz", freq);
+      p.phase_rad = deg1("phase_deg", closed(-360.0, 360.0), 0.0);
+      p.reverse = r.flag_or(tr, "reverse", false);
+      t.params = p;
+      break;
+    }
+    case TrajectoryKind::kSampled: {
+      SampledParams p;
+      p.file = resolve_path(path, r.text(tr, "file"));
+      if (r.has(tr, "interpolation")) {
+        const std::string i = r.choice(tr, "interpolation", {"cubic-hermite", "linear"});
+        p.interpolation = i == "linear" ? Interpolation::kLinear : Interpolation::kCubicHermite;
+      }
+      t.params = p;
+      break;
+    }
+  }
+  const bool at_rest = kind == TrajectoryKind::kStep || kind == TrajectoryKind::kHold;
+  t.approach_s = r.number_or(tr, "approach_s", closed(0.0, 30.0), at_rest ? 0.0 : 2.0);
+  return t;
+}
+
 }  // namespace
 
 sim::Scenario load_scenario(const std::string& path) {
@@ -178,33 +268,7 @@ sim::Scenario load_scenario(const std::string& path) {
     for (std::size_t i = 0; i < muscles.size() && i < 3; ++i) o.muscles[i] = read_profile(r, muscles[i], range, path);
     s.open_loop = o;
   }
-  if (has_traj) {
-    const Node tr = r.map(root, "trajectory");
-    TrajectorySpec t;
-    t.kind = r.choice(tr, "kind",
-                      {"hold", "step", "sine", "disturbance-sine", "dorsiflexion", "inversion", "circumduction", "csv"});
-    const config::Range ang = config::closed(-45.0, 45.0);
-    if (t.kind == "sine" || t.kind == "disturbance-sine" || t.kind == "dorsiflexion" || t.kind == "inversion" ||
-        t.kind == "circumduction") {
-      t.frequency_hz = r.number(tr, "frequency_hz", config::left_open(0.0, 5.0));
-      if (t.kind == "sine" || t.kind == "circumduction") {
-        t.amplitude_deg = r.vec2(tr, "amplitude_deg", config::closed(0.0, 45.0));
-      } else {
-        const double a = r.number(tr, "amplitude_deg", config::closed(0.0, 45.0));
-        t.amplitude_deg = Vec2(a, a);
-      }
-      if (r.has(tr, "offset_deg")) t.offset_deg = r.vec2(tr, "offset_deg", ang);
-    }
-    if (t.kind == "hold") t.start_deg = r.vec2(tr, "pose_deg", ang);
-    if (t.kind == "step") {
-      t.start_deg = r.vec2(tr, "from_deg", ang);
-      t.target_deg = r.vec2(tr, "to_deg", ang);
-      t.step_time_s = r.number(tr, "step_time_s", config::non_negative());
-    }
-    if (t.kind == "csv") t.csv_file = resolve_path(path, r.text(tr, "file"));
-    t.approach_s = r.number_or(tr, "approach_s", config::closed(0.0, 30.0), t.kind == "step" || t.kind == "hold" ? 0.0 : 2.0);
-    s.trajectory = t;
-  }
+  if (has_traj) s.trajectory = read_trajectory(r, r.map(root, "trajectory"), path);
   if (r.has(root, "resistance")) {
     for (const Node& w : r.list(root, "resistance", 0, 1000)) {
       ResistanceWindow rw;
@@ -214,6 +278,19 @@ sim::Scenario load_scenario(const std::string& path) {
       if (r.has(w, "point_m")) rw.point_m = r.vec3(w, "point_m", config::closed(-0.5, 0.5));
       s.resistance.push_back(rw);
     }
+  }
+  if (r.has(root, "resistance_cycles")) {
+    const Node rc = r.map(root, "resistance_cycles");
+    sim::CycleResistance c;
+    c.onset_phase_deg = r.number_or(rc, "onset_phase_deg", config::right_open(0.0, 360.0), 0.0);
+    if (r.has(rc, "point_m")) c.point_m = r.vec3(rc, "point_m", config::closed(-0.5, 0.5));
+    for (const Node& ph : r.list(rc, "phases", 1, 100)) {
+      sim::CycleResistance::Phase p;
+      p.force_n = r.number(ph, "force_n", config::closed(0.0, 200.0));
+      p.duration_s = r.number_or(ph, "duration_s", config::non_negative(), 0.0);
+      c.phases.push_back(p);
+    }
+    s.cycle_resistance = c;
   }
   if (r.has(root, "sensor_faults")) {
     for (const Node& f : r.list(root, "sensor_faults", 0, sim::SensorState::kMaxFaults)) {

@@ -8,7 +8,9 @@
 #include <fstream>
 #include <limits>
 #include <sstream>
+#include <type_traits>
 #include <utility>
+#include <variant>
 
 namespace softankle::control {
 
@@ -67,35 +69,112 @@ class Problems {
 // ---------------------------------------------------------------------------------------------------------------
 // Kinds
 
-const char* to_string(TrajectoryKind k) noexcept {
-  switch (k) {
-    case TrajectoryKind::kHold: return "hold";
-    case TrajectoryKind::kStep: return "step";
-    case TrajectoryKind::kSine: return "sine";
-    case TrajectoryKind::kPaperSine: return "paper-sine";
-    case TrajectoryKind::kDisturbanceSine: return "disturbance-sine";
-    case TrajectoryKind::kDorsiPlantarflexion: return "dorsi-plantarflexion";
-    case TrajectoryKind::kInversionEversion: return "inversion-eversion";
-    case TrajectoryKind::kCircumduction: return "circumduction";
-    case TrajectoryKind::kSampled: return "sampled";
+namespace {
+// The one table of the kinds' names, in the order of TrajectoryKind (and of TrajectoryParams' alternatives).
+constexpr std::pair<TrajectoryKind, const char*> kKindNames[] = {
+    {TrajectoryKind::kHold, "hold"},
+    {TrajectoryKind::kStep, "step"},
+    {TrajectoryKind::kSine, "sine"},
+    {TrajectoryKind::kPaperSine, "paper-sine"},
+    {TrajectoryKind::kDisturbanceSine, "disturbance-sine"},
+    {TrajectoryKind::kDorsiPlantarflexion, "dorsi-plantarflexion"},
+    {TrajectoryKind::kInversionEversion, "inversion-eversion"},
+    {TrajectoryKind::kCircumduction, "circumduction"},
+    {TrajectoryKind::kSampled, "sampled"},
+};
+constexpr bool table_in_order() {
+  for (std::size_t i = 0; i < std::size(kKindNames); ++i) {
+    if (static_cast<std::size_t>(kKindNames[i].first) != i) return false;
   }
-  return "unknown";
+  return std::size(kKindNames) == std::variant_size_v<TrajectoryParams>;
+}
+static_assert(table_in_order(), "kKindNames, TrajectoryKind and TrajectoryParams list the kinds in one order");
+static_assert(std::is_same_v<std::variant_alternative_t<static_cast<std::size_t>(TrajectoryKind::kSampled),
+                                                        TrajectoryParams>,
+                             SampledParams>);
+}  // namespace
+
+const char* to_string(TrajectoryKind k) noexcept {
+  const auto i = static_cast<std::size_t>(k);
+  return i < std::size(kKindNames) ? kKindNames[i].second : "unknown";
 }
 
 bool parse_trajectory_kind(std::string_view name, TrajectoryKind* out) {
-  constexpr TrajectoryKind kAll[] = {
-      TrajectoryKind::kHold,          TrajectoryKind::kStep,
-      TrajectoryKind::kSine,          TrajectoryKind::kPaperSine,
-      TrajectoryKind::kDisturbanceSine, TrajectoryKind::kDorsiPlantarflexion,
-      TrajectoryKind::kInversionEversion, TrajectoryKind::kCircumduction,
-      TrajectoryKind::kSampled};
-  for (TrajectoryKind k : kAll) {
-    if (name == to_string(k)) {
-      *out = k;
+  for (const auto& [kind, text] : kKindNames) {
+    if (name == text) {
+      *out = kind;
       return true;
     }
   }
   return false;
+}
+
+std::vector<std::string> trajectory_kind_names() {
+  std::vector<std::string> v;
+  for (const auto& kv : kKindNames) v.emplace_back(kv.second);
+  return v;
+}
+
+double TrajectorySpec::frequency_hz() const noexcept {
+  return std::visit(
+      [](const auto& p) -> double {
+        using P = std::decay_t<decltype(p)>;
+        if constexpr (std::is_same_v<P, SineParams>) {
+          return p.frequency_hz[0] == p.frequency_hz[1] ? p.frequency_hz[0] : 0.0;
+        } else if constexpr (std::is_base_of_v<PaperSineParams, P> || std::is_base_of_v<AxisExerciseParams, P> ||
+                             std::is_same_v<P, CircumductionParams>) {
+          return p.frequency_hz;
+        } else {
+          return 0.0;
+        }
+      },
+      params);
+}
+
+bool TrajectorySpec::set_frequency_hz(double f) noexcept {
+  return std::visit(
+      [f](auto& p) -> bool {
+        using P = std::decay_t<decltype(p)>;
+        if constexpr (std::is_same_v<P, SineParams>) {
+          p.frequency_hz = Vec2::Constant(f);
+          return true;
+        } else if constexpr (std::is_base_of_v<PaperSineParams, P> || std::is_base_of_v<AxisExerciseParams, P> ||
+                             std::is_same_v<P, CircumductionParams>) {
+          p.frequency_hz = f;
+          return true;
+        } else {
+          return false;
+        }
+      },
+      params);
+}
+
+Trajectory make_trajectory(const TrajectorySpec& spec, const Vec2& start_pose_rad, double duration_s,
+                           const model::RangeOfMotion& rom) {
+  const double window = std::max(1e-3, duration_s - spec.approach_s);
+  Trajectory tr = std::visit(
+      [&](auto p) -> Trajectory {
+        using P = std::decay_t<decltype(p)>;
+        if constexpr (std::is_same_v<P, SampledParams>) {
+          CsvOptions o;
+          o.interpolation = p.interpolation;
+          return Trajectory::from_csv(p.file, rom, o);
+        } else {
+          p.duration_s = window;
+          if constexpr (std::is_same_v<P, HoldParams>) return Trajectory::hold(p);
+          if constexpr (std::is_same_v<P, StepParams>) return Trajectory::step(p);
+          if constexpr (std::is_same_v<P, SineParams>) return Trajectory::sine(p);
+          if constexpr (std::is_same_v<P, PaperSineParams>) return Trajectory::paper_sine(p);
+          if constexpr (std::is_same_v<P, DisturbanceSineParams>) return Trajectory::disturbance_sine(p);
+          if constexpr (std::is_same_v<P, DorsiPlantarflexionParams>) return Trajectory::dorsi_plantarflexion(p);
+          if constexpr (std::is_same_v<P, InversionEversionParams>) return Trajectory::inversion_eversion(p);
+          if constexpr (std::is_same_v<P, CircumductionParams>) return Trajectory::circumduction(p);
+        }
+      },
+      spec.params);
+  if (spec.approach_s > 0.0) tr = tr.with_approach(start_pose_rad, spec.approach_s);
+  require_safe(tr, rom);
+  return tr;
 }
 
 // ---------------------------------------------------------------------------------------------------------------

@@ -8,10 +8,15 @@ std::string Problem::message() const {
   std::string s;
   if (!file.empty()) {
     s += file;
-    if (line > 0) s += ":" + std::to_string(line);
+    if (line > 0) {
+      s += ':';
+      s += std::to_string(line);
+    }
     s += ": ";
   } else if (line > 0) {
-    s += "line " + std::to_string(line) + ": ";
+    s += "line ";
+    s += std::to_string(line);
+    s += ": ";
   }
   bool subject = true;
   if (key.empty()) {
@@ -27,8 +32,14 @@ std::string Problem::message() const {
   } else {
     s += key + " = " + value;
   }
-  if (!issue.empty()) s += (subject ? ": " : "") + issue;
-  if (!expected.empty()) s += (issue.empty() ? (subject ? ": expected " : "expected ") : "; expected ") + expected;
+  if (!issue.empty()) {
+    if (subject) s += ": ";
+    s += issue;
+  }
+  if (!expected.empty()) {
+    s += issue.empty() ? (subject ? ": expected " : "expected ") : "; expected ";
+    s += expected;
+  }
   return s;
 }
 
@@ -40,7 +51,11 @@ std::string join_messages(const std::vector<Problem>& problems, std::size_t max_
     if (!s.empty()) s += '\n';
     s += problems[i].message();
   }
-  if (problems.size() > n) s += "\n... and " + std::to_string(problems.size() - n) + " more";
+  if (problems.size() > n) {
+    s += "\n... and ";
+    s += std::to_string(problems.size() - n);
+    s += " more";
+  }
   return s;
 }
 

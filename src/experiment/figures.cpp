@@ -90,7 +90,7 @@ FigureJob step_figure(const ReproduceResult& r, const std::string& dir) {
   job.spec = {"fig5-step", "figures/fig5-step.png",
               "Step response (paper Figure 5): desired (dashed) and measured actuator positions, and their errors."};
   const auto& cs = r.options.controllers;
-  const double ts = r.options.protocol.step_time_s, te = step_duration_s(r.options.protocol);
+  const double ts = r.protocol.step_time_s, te = step_duration_s(r.protocol);
   const double from = std::max(0.0, ts - 2.0);
   std::vector<std::pair<std::string, const RunRecord*>> runs;
   for (const auto& c : cs) runs.emplace_back(c, find_run(r, Experiment::kStep, c));
@@ -142,7 +142,7 @@ FigureJob sine_figure(const ReproduceResult& r, const std::string& dir, bool ang
                      : "Sine without subject (paper Figure 6): desired (dashed) and measured actuator positions, and "
                        "their errors."};
   const auto& cs = r.options.controllers;
-  const double from = r.options.protocol.approach_s, to = sine_duration_s(r.options.protocol);
+  const double from = r.protocol.approach_s, to = sine_duration_s(r.protocol);
   std::vector<std::pair<std::string, const RunRecord*>> runs;
   for (const auto& c : cs) runs.emplace_back(c, find_run(r, Experiment::kSineNoSubject, c));
   job.write_data = [runs, dir, id, angles]() {
@@ -210,7 +210,7 @@ FigureJob subjects_figure(const ReproduceResult& r, const std::string& dir) {
               "Sine with subjects (paper Figure 8): angle errors with each subject, and without a subject (grey)."};
   const auto& cs = r.options.controllers;
   const auto& subjects = r.options.subjects;
-  const double from = r.options.protocol.approach_s, to = sine_duration_s(r.options.protocol);
+  const double from = r.protocol.approach_s, to = sine_duration_s(r.protocol);
   struct Item {
     std::string tag;
     const RunRecord* run;
@@ -264,7 +264,7 @@ FigureJob estimate_figure(const ReproduceResult& r, const std::string& dir, cons
               fmt::format("Sine with subject {} (paper Figure 9): the observer's estimated disturbance against the "
                           "subject's actual torque on the platform, per axis.",
                           subject)};
-  const double from = r.options.protocol.approach_s, to = sine_duration_s(r.options.protocol);
+  const double from = r.protocol.approach_s, to = sine_duration_s(r.protocol);
   std::vector<std::pair<std::string, const RunRecord*>> runs;
   for (const auto& c : cs) runs.emplace_back(c, find_run(r, Experiment::kSineSubject, c, subject));
   job.write_data = [runs, dir]() {
@@ -303,8 +303,8 @@ FigureJob control_figure(const ReproduceResult& r, const std::string& dir, Exper
                           "below, a 2-s zoom where chattering shows.",
                           what)};
   const auto& cs = r.options.controllers;
-  const double from = r.options.protocol.approach_s, to = sine_duration_s(r.options.protocol);
-  const auto [z0, z1] = zoom_window_s(r.options.protocol);
+  const double from = r.protocol.approach_s, to = sine_duration_s(r.protocol);
+  const auto [z0, z1] = zoom_window_s(r.protocol);
   std::vector<std::pair<std::string, const RunRecord*>> runs;
   for (const auto& c : cs) runs.emplace_back(c, find_run(r, e, c, subject));
   job.write_data = [runs, dir]() {
@@ -348,7 +348,7 @@ FigureJob disturbance_figure(const ReproduceResult& r, const std::string& dir) {
               "Sudden resistance (paper Figure 11): desired (dashed) and measured actuator positions; below, the "
               "actuator errors with the force at the toe (right axis)."};
   const auto& cs = r.options.controllers;
-  const double to = disturbance_duration_s(r.options.protocol), from = r.options.protocol.approach_s;
+  const double to = disturbance_duration_s(r.protocol), from = r.protocol.approach_s;
   std::vector<std::pair<std::string, const RunRecord*>> runs;
   for (const auto& c : cs) runs.emplace_back(c, find_run(r, Experiment::kDisturbance, c));
   job.write_data = [runs, dir]() {

@@ -92,8 +92,10 @@ std::string command_line(const ReproduceOptions& o) {
   std::vector<std::string> ids;
   for (int k : o.subjects) ids.push_back(std::to_string(k));
   if (!ids.empty()) s += " --subjects " + join(ids, ",");
-  s += fmt::format(" --frequency-hz {} --seed {}", o.protocol.frequency_hz, o.protocol.seed);
-  if (o.protocol.periods != 4) s += fmt::format(" --periods {}", o.protocol.periods);
+  if (!o.scenario_dir.empty()) s += " --scenarios " + o.scenario_dir;
+  if (o.overrides.frequency_hz) s += fmt::format(" --frequency-hz {}", *o.overrides.frequency_hz);
+  if (o.overrides.seed) s += fmt::format(" --seed {}", *o.overrides.seed);
+  if (o.overrides.periods) s += fmt::format(" --periods {}", *o.overrides.periods);
   return s;
 }
 
@@ -102,7 +104,7 @@ std::string command_line(const ReproduceOptions& o) {
 std::string step_section(const ReproduceResult& r) {
   const PaperBaseline& p = paper_baseline();
   std::string s = "## Step response (paper section 4.1, Figure 5)\n\n";
-  const auto& pr = r.options.protocol;
+  const auto& pr = r.protocol;
   s += fmt::format(
       "The desired pose jumps from the home pose to θ = {:g}°, φ = {:g}° at t = {:g} s; the run ends at {:g} s. Per "
       "actuator: delay = time to 10 % of the actuator's step; response time = time until the position enters, and "
@@ -157,7 +159,7 @@ std::string step_section(const ReproduceResult& r) {
 
 std::string sine_section(const ReproduceResult& r) {
   const PaperBaseline& p = paper_baseline();
-  const auto& pr = r.options.protocol;
+  const auto& pr = r.protocol;
   std::string s = "## Sine without subject (paper section 4.2, Tables 1 and 2, Figures 6 and 7)\n\n";
   s += fmt::format(
       "θ_d = {0:g} sin(2π f t)°, φ_d = {0:g} cos(2π f t)° with f = {1:g} Hz, no foot on the platform; a {2:g}-s "
@@ -273,7 +275,7 @@ std::string subjects_section(const ReproduceResult& r) {
 
 std::string disturbance_section(const ReproduceResult& r) {
   const PaperBaseline& p = paper_baseline();
-  const auto& pr = r.options.protocol;
+  const auto& pr = r.protocol;
   std::string s = "## Sudden external resistance (paper section 4.4, Table 6, Figure 11)\n\n";
   s += fmt::format(
       "θ_d = 0, φ_d = {:g} cos(2π f t)°, f = {:g} Hz, one cycle per phase after the approach. The force acts at the "
@@ -344,7 +346,7 @@ std::string chattering_section(const ReproduceResult& r) {
       "the mean absolute second difference of the valve voltages, and the power of the pressure commands above "
       "{:g} Hz (mean over the three valves; lower is better). The table shows how much each controller shakes its "
       "valves.\n\n",
-      r.options.protocol.chattering_cutoff_hz);
+      r.protocol.chattering_cutoff_hz);
   s += row({"Method", "Run", "Valve second difference (V)", "Pressure power > cutoff (bar²)"});
   s += rule(4);
   return s + body + "\n";
@@ -545,7 +547,7 @@ std::string render_report(const ReproduceResult& r) {
   s += fmt::format("softankle {}, `{}`: seed {}, sine frequency {:g} Hz, controllers {}, control period {:g} ms. "
                    "Protocols, metric definitions and this report's layout: docs/experiments.md; summary.json holds "
                    "every figure below.\n\n",
-                   r.version, command_line(o), o.protocol.seed, o.protocol.frequency_hz,
+                   r.version, command_line(o), r.protocol.seed, r.protocol.frequency_hz,
                    [&] {
                      std::vector<std::string> names;
                      for (const auto& c : o.controllers) names.push_back(display_name(c));
@@ -730,7 +732,7 @@ std::string render_summary_json(const ReproduceResult& r) {
     runs.push_back(e);
   }
   j["runs"] = runs;
-  const auto& p = o.protocol;
+  const auto& p = r.protocol;
   nlohmann::json phases = nlohmann::json::array();
   const auto onsets = phase_onsets_s(p);
   for (std::size_t k = 0; k < p.phases.size(); ++k) {

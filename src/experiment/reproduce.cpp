@@ -17,7 +17,9 @@
 #include <fmt/format.h>
 
 #include "softankle/control/trajectory.hpp"
+#include "softankle/config/loader.hpp"
 #include "softankle/core/error.hpp"
+#include "softankle/experiment/output.hpp"
 #include "softankle/runtime/scenario_run.hpp"
 #include "softankle/experiment/figures.hpp"
 #include "softankle/experiment/report.hpp"
@@ -37,14 +39,10 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
-std::string number_text(double v) {
-  std::ostringstream s;
-  s << v;
-  return s.str();
-}
+std::string number_text(double v) { return fmt::format("{}", v); }
 
 void require(bool ok, const std::string& field, double value, const std::string& accepted) {
-  if (!ok) throw std::invalid_argument(field + " = " + number_text(value) + ": accepted " + accepted);
+  if (!ok) throw Error(Problem{"", field, number_text(value), accepted});
 }
 
 
@@ -186,11 +184,10 @@ std::string run_name(Experiment e, int subject) {
   return to_string(e);
 }
 
-RunRecord execute(const RunJob& job, const ReproduceOptions& o, const runtime::ControllerMaker& maker,
-                  double* control_period_s) {
+RunRecord execute(const RunJob& job, const ReproduceOptions& o, const ExperimentScenarios& scenarios,
+                  const Protocol& p, const runtime::ControllerMaker& maker, double* control_period_s) {
   const auto t0 = std::chrono::steady_clock::now();
-  const Protocol& p = o.protocol;
-  const sim::Scenario sc = make_scenario(job.experiment, p, job.subject);
+  const sim::Scenario& sc = scenarios.of(job.experiment, job.subject);
   SimulateRequest req;
   req.controller = job.controller;
   const SimulateOutcome out = simulate(sc, req, maker);
@@ -260,21 +257,19 @@ double job_duration(const RunJob& j, const Protocol& p) {
   }
 }
 
-void write_text(const std::string& path, const std::string& text) {
-  std::ofstream f(path);
-  f << text;
-  if (!f) throw std::runtime_error("cannot write " + path);
-}
 
-SweepPoint sweep_point(const std::string& controller, double f, const ReproduceOptions& o,
+SweepPoint sweep_point(const std::string& controller, double f, const sim::Scenario& sine, const Protocol& protocol,
                        const runtime::ControllerMaker& maker) {
   SweepPoint pt;
   pt.controller = controller;
   pt.frequency_hz = f;
-  Protocol p = o.protocol;
+  Protocol p = protocol;
   p.frequency_hz = f;
   try {
-    const sim::Scenario sc = make_scenario(Experiment::kSineNoSubject, p);
+    sim::Scenario sc = sine;
+    ProtocolOverrides at_f;
+    at_f.frequency_hz = f;
+    apply_overrides(at_f, &sc);
     SimulateRequest req;
     req.controller = controller;
     const SimulateOutcome out = simulate(sc, req, maker);
@@ -322,38 +317,6 @@ std::string display_name(const std::string& controller) {
   return s;
 }
 
-namespace {
-void validate_protocol(const Protocol& p, bool with_disturbance) {
-  require(p.seed <= 2147483647ull, "seed", static_cast<double>(p.seed), "0 .. 2147483647");
-  require(0.0 < p.frequency_hz && p.frequency_hz <= 5.0, "frequency_hz", p.frequency_hz, "(0, 5] Hz");
-  require(0.0 < p.amplitude_deg && p.amplitude_deg <= 25.0, "amplitude_deg", p.amplitude_deg, "(0, 25] deg");
-  require(0.0 <= p.approach_s && p.approach_s <= 30.0, "approach_s", p.approach_s, "[0, 30] s");
-  require(1 <= p.periods && p.periods <= 100, "periods", p.periods, "1 .. 100");
-  require(0.0 < p.step_time_s && p.step_time_s <= 600.0, "step_time_s", p.step_time_s, "(0, 600] s");
-  require(5.0 <= p.step_after_s && p.step_after_s <= 600.0, "step_after_s", p.step_after_s,
-          "[5, 600] s (the steady-state error is taken over the last 5 s)");
-  for (std::size_t j = 0; j < 2; ++j) {
-    require(std::abs(p.step_target_deg[j]) <= 25.0, "step_target_deg", p.step_target_deg[j], "[-25, 25] deg");
-  }
-  require(p.chattering_cutoff_hz > 0.0, "chattering_cutoff_hz", p.chattering_cutoff_hz, "> 0 Hz");
-  require(0.0 < p.step_band_fraction && p.step_band_fraction < 1.0, "step_band_fraction", p.step_band_fraction,
-          "(0, 1)");
-  if (!with_disturbance) return;
-  require(!p.phases.empty() && p.phases.size() <= 8, "phases", static_cast<double>(p.phases.size()), "1 .. 8 phases");
-  for (const auto& ph : p.phases) {
-    require(0.0 <= ph.force_n && ph.force_n <= 200.0, "phases.force_n", ph.force_n, "[0, 200] N");
-    require(0.0 <= ph.duration_s && ph.duration_s < 1.0 / p.frequency_hz, "disturbance phase duration_s",
-            ph.duration_s,
-            "[0, " + number_text(1.0 / p.frequency_hz) +
-                ") s, shorter than one period of the sine (leave the disturbance test out at this frequency)");
-  }
-  require(0.0 <= p.onset_phase_deg && p.onset_phase_deg < 360.0, "onset_phase_deg", p.onset_phase_deg, "[0, 360) deg");
-  require(p.recovery_band_mm > 0.0, "recovery_band_mm", p.recovery_band_mm, "> 0 mm");
-}
-}  // namespace
-
-void validate(const Protocol& p) { validate_protocol(p, true); }
-
 double step_duration_s(const Protocol& p) { return p.step_time_s + p.step_after_s; }
 double sine_duration_s(const Protocol& p) { return p.approach_s + static_cast<double>(p.periods) / p.frequency_hz; }
 double disturbance_duration_s(const Protocol& p) {
@@ -373,94 +336,136 @@ std::pair<double, double> zoom_window_s(const Protocol& p) {
   return {from, std::min(from + 2.0, sine_duration_s(p))};
 }
 
-namespace {
-sim::Scenario base_scenario(const Protocol& p) {
-  sim::Scenario s;
-  s.seed = p.seed;
-  s.initial_pose_rad = Vec2::Zero();
-  return s;
+// ---- the experiments' scenario files ----------------------------------------------------------------------------
+
+std::string default_scenario_dir() {
+  if (const char* env = std::getenv("SOFTANKLE_SCENARIO_DIR"); env != nullptr && *env != '\0') return env;
+  return (fs::path(config::default_config_dir()).parent_path() / "scenarios").string();
 }
 
-sim::TrajectorySpec sine_spec(const Protocol& p, const std::string& kind) {
-  sim::TrajectorySpec t;
-  t.kind = kind;
-  t.amplitude_deg = Vec2(p.amplitude_deg, p.amplitude_deg);
-  t.frequency_hz = p.frequency_hz;
-  t.approach_s = p.approach_s;
-  return t;
+const sim::Scenario& ExperimentScenarios::of(Experiment e, int subject) const {
+  switch (e) {
+    case Experiment::kStep: return step;
+    case Experiment::kSineNoSubject: return sine_no_subject;
+    case Experiment::kDisturbance: return disturbance;
+    case Experiment::kSineSubject: break;
+  }
+  if (!(1 <= subject && subject <= 5) || !sine_subject[static_cast<std::size_t>(subject - 1)]) {
+    throw Error(Problem{"", "subject", std::to_string(subject), "one of the subjects loaded (1 .. 5)"});
+  }
+  return *sine_subject[static_cast<std::size_t>(subject - 1)];
+}
+
+void apply_overrides(const ProtocolOverrides& o, sim::Scenario* sc) {
+  if (o.seed) sc->seed = *o.seed;
+  if (!sc->trajectory || !(o.frequency_hz || o.periods)) return;
+  const double f0 = sc->trajectory->frequency_hz();
+  if (!(f0 > 0.0)) return;  // not periodic (the step): nothing to change
+  const double approach = sc->trajectory->approach_s;
+  long cycles = std::lround((sc->duration_s - approach) * f0);
+  if (sc->cycle_resistance) {
+    cycles = static_cast<long>(sc->cycle_resistance->phases.size());
+  } else if (o.periods) {
+    cycles = *o.periods;
+  }
+  const double f = o.frequency_hz ? *o.frequency_hz : f0;
+  sc->trajectory->set_frequency_hz(f);
+  sc->duration_s = approach + static_cast<double>(cycles) / f;
+}
+
+namespace {
+// What an experiment needs of its file; a Problem naming the key otherwise.
+void require_kind(const sim::Scenario& sc, control::TrajectoryKind kind, const char* experiment) {
+  if (!sc.trajectory || sc.trajectory->kind() != kind) {
+    throw Error(Problem{sc.file, "trajectory.kind", sc.trajectory ? control::to_string(sc.trajectory->kind()) : "",
+                        std::string(control::to_string(kind)) + " (the " + experiment + " experiment)"});
+  }
+}
+
+sim::Scenario load_one(const fs::path& dir, const std::string& name, const ProtocolOverrides& o) {
+  sim::Scenario sc = config::load_scenario((dir / (name + ".yaml")).string());
+  apply_overrides(o, &sc);
+  return sc;
+}
+
+void check_overrides(const ProtocolOverrides& o) {
+  if (o.seed && !(*o.seed <= 2147483647ull)) {
+    throw Error(Problem{"", "--seed", std::to_string(*o.seed), "0 .. 2147483647"});
+  }
+  if (o.frequency_hz && !(0.0 < *o.frequency_hz && *o.frequency_hz <= 5.0)) {
+    throw Error(Problem{"", "--frequency-hz", number_text(*o.frequency_hz), "a frequency in (0, 5] Hz"});
+  }
+  if (o.periods && !(1 <= *o.periods && *o.periods <= 100)) {
+    throw Error(Problem{"", "--periods", std::to_string(*o.periods), "1 .. 100"});
+  }
 }
 }  // namespace
 
-std::vector<sim::ResistanceWindow> disturbance_windows(const Protocol& p) {
-  sim::Scenario sc = base_scenario(p);
-  sc.duration_s = disturbance_duration_s(p);
-  sc.trajectory = sine_spec(p, "disturbance-sine");
-  const control::Trajectory tr = runtime::make_trajectory(sc, model::RangeOfMotion{});
-  const std::vector<double> onsets = phase_onsets_s(p);
-  auto toe_z = [&](double t) { return (model::rotation(tr.evaluate(t).q) * p.toe_point_m)[2]; };
-  std::vector<sim::ResistanceWindow> w;
-  for (std::size_t k = 0; k < p.phases.size(); ++k) {
-    const DisturbancePhase& ph = p.phases[k];
-    if (!(ph.force_n > 0.0 && ph.duration_s > 0.0)) continue;
-    sim::ResistanceWindow r;
-    r.start_s = onsets[k];
-    r.duration_s = ph.duration_s;
-    r.point_m = p.toe_point_m;
-    // The toe's desired motion over the window (at most half a period, so that it does not reverse).
-    const double span = std::min(ph.duration_s, 0.5 / p.frequency_hz);
-    const double dz = toe_z(r.start_s + span) - toe_z(r.start_s);
-    r.force_n = Vec3(0.0, 0.0, dz > 0.0 ? -ph.force_n : ph.force_n);
-    w.push_back(r);
+ExperimentScenarios load_experiment_scenarios(const std::string& dir_in, const std::vector<int>& subjects,
+                                              const ProtocolOverrides& o) {
+  check_overrides(o);
+  const fs::path dir = dir_in.empty() ? fs::path(default_scenario_dir()) : fs::path(dir_in);
+  ExperimentScenarios s;
+  s.step = load_one(dir, "step", o);
+  require_kind(s.step, control::TrajectoryKind::kStep, "step");
+  s.sine_no_subject = load_one(dir, "sine-no-subject", o);
+  require_kind(s.sine_no_subject, control::TrajectoryKind::kSine, "sine");
+  if (s.sine_no_subject.subject_id) {
+    throw Error(Problem{s.sine_no_subject.file, "subject", "", "no subject (the sine without subject)"});
   }
-  return w;
-}
-
-sim::Scenario make_scenario(Experiment e, const Protocol& p, int subject_id) {
-  validate_protocol(p, e == Experiment::kDisturbance);
-  sim::Scenario s = base_scenario(p);
-  switch (e) {
-    case Experiment::kStep: {
-      s.name = "step";
-      s.description = "step from the home pose at t = " + number_text(p.step_time_s) + " s";
-      s.duration_s = step_duration_s(p);
-      sim::TrajectorySpec t;
-      t.kind = "step";
-      t.start_deg = Vec2::Zero();
-      t.target_deg = Vec2(p.step_target_deg[0], p.step_target_deg[1]);
-      t.step_time_s = p.step_time_s;
-      t.approach_s = 0.0;
-      s.trajectory = t;
-      s.evaluate_from_s = p.step_time_s;
-      break;
+  for (int id : subjects) {
+    if (!(1 <= id && id <= 5)) throw Error(Problem{"", "subject", std::to_string(id), "1 .. 5"});
+    sim::Scenario sc = load_one(dir, "sine-subject-" + std::to_string(id), o);
+    require_kind(sc, control::TrajectoryKind::kSine, "sine with a subject");
+    if (sc.subject_id != id) {
+      throw Error(Problem{sc.file, "subject.id", sc.subject_id ? std::to_string(*sc.subject_id) : "",
+                          std::to_string(id) + " (the file of subject " + std::to_string(id) + ")"});
     }
-    case Experiment::kSineNoSubject:
-    case Experiment::kSineSubject: {
-      s.duration_s = sine_duration_s(p);
-      s.trajectory = sine_spec(p, "sine");
-      s.evaluate_from_s = p.approach_s;
-      if (e == Experiment::kSineSubject) {
-        if (!(1 <= subject_id && subject_id <= 5)) {
-          throw std::invalid_argument("subject " + std::to_string(subject_id) + ": accepted 1 .. 5");
-        }
-        s.subject_id = subject_id;
-        s.name = "sine-subject-" + std::to_string(subject_id);
-      } else {
-        s.name = "sine-no-subject";
-      }
-      s.description = "the paper's sine, f = " + number_text(p.frequency_hz) + " Hz";
-      break;
+    s.sine_subject[static_cast<std::size_t>(id - 1)] = std::move(sc);
+  }
+  s.disturbance = load_one(dir, "disturbance", o);
+  require_kind(s.disturbance, control::TrajectoryKind::kDisturbanceSine, "sudden-resistance");
+  if (!s.disturbance.cycle_resistance) {
+    throw Error(Problem{s.disturbance.file, "resistance_cycles", "", "the forces per cycle of the sudden-resistance test"});
+  }
+  // Everything checked before anything runs: each trajectory within its range of motion and limits, each force
+  // window shorter than a cycle at the frequency asked for.
+  const double period = 1.0 / s.disturbance.trajectory->frequency_hz();
+  const auto& phases = s.disturbance.cycle_resistance->phases;
+  for (std::size_t k = 0; k < phases.size(); ++k) {
+    if (!(phases[k].duration_s < period)) {
+      throw Error(Problem{s.disturbance.file, "resistance_cycles.phases[" + std::to_string(k) + "].duration_s",
+                          number_text(phases[k].duration_s),
+                          "shorter than one cycle of the sine (" + number_text(period) +
+                              " s at this frequency; leave the disturbance test out at this frequency)"});
     }
-    case Experiment::kDisturbance: {
-      s.name = "disturbance";
-      s.description = "disturbance-test sine with toe resistance";
-      s.duration_s = disturbance_duration_s(p);
-      s.trajectory = sine_spec(p, "disturbance-sine");
-      s.evaluate_from_s = p.approach_s;
-      s.resistance = disturbance_windows(p);
-      break;
-    }
+  }
+  const sim::Scenario* all[] = {&s.step, &s.sine_no_subject, &s.disturbance};
+  for (const sim::Scenario* sc : all) {
+    (void)control::make_trajectory(*sc->trajectory, sc->initial_pose_rad, sc->duration_s, model::RangeOfMotion{});
   }
   return s;
+}
+
+Protocol protocol_of(const ExperimentScenarios& s, const Protocol& analysis) {
+  Protocol p = analysis;
+  const sim::Scenario& sine = s.sine_no_subject;
+  const control::TrajectorySpec& ts = *sine.trajectory;
+  p.seed = sine.seed;
+  p.frequency_hz = ts.frequency_hz();
+  p.amplitude_deg = rad2deg(std::get<control::SineParams>(ts.params).amplitude_rad[0]);
+  p.approach_s = ts.approach_s;
+  p.periods = static_cast<int>(std::lround((sine.duration_s - ts.approach_s) * p.frequency_hz));
+  const auto& step = std::get<control::StepParams>(s.step.trajectory->params);
+  p.step_time_s = step.t_step_s;
+  p.step_after_s = s.step.duration_s - step.t_step_s;
+  p.step_target_deg = {rad2deg(step.q1_rad[0]), rad2deg(step.q1_rad[1])};
+  const sim::CycleResistance& cr = *s.disturbance.cycle_resistance;
+  p.phases.clear();
+  for (const auto& ph : cr.phases) p.phases.push_back({ph.force_n, ph.duration_s});
+  p.onset_phase_deg = cr.onset_phase_deg;
+  p.toe_point_m = cr.point_m;
+  return p;
 }
 
 std::vector<double> parse_frequency_list(const std::string& spec) {
@@ -473,7 +478,7 @@ std::vector<double> parse_frequency_list(const std::string& spec) {
       used = 0;
     }
     if (used == 0 || used != text.size() || !(v > 0.0 && v <= 5.0)) {
-      throw std::invalid_argument("frequency list '" + spec + "': '" + text +
+      throw Error("frequency list '" + spec + "': '" + text +
                                   "' is not a frequency in (0, 5] Hz (give FROM:TO:COUNT or F1,F2,...)");
     }
     return v;
@@ -484,7 +489,7 @@ std::vector<double> parse_frequency_list(const std::string& spec) {
     std::stringstream ss(spec);
     std::string part;
     while (std::getline(ss, part, ':')) parts.push_back(part);
-    if (parts.size() != 3) throw std::invalid_argument("frequency list '" + spec + "': expected FROM:TO:COUNT");
+    if (parts.size() != 3) throw Error("frequency list '" + spec + "': expected FROM:TO:COUNT");
     const double a = number(parts[0]), b = number(parts[1]);
     std::size_t used = 0;
     long n = 0;
@@ -494,44 +499,48 @@ std::vector<double> parse_frequency_list(const std::string& spec) {
       used = 0;
     }
     if (used == 0 || used != parts[2].size() || n < 2 || n > 100) {
-      throw std::invalid_argument("frequency list '" + spec + "': COUNT '" + parts[2] + "' must be an integer 2 .. 100");
+      throw Error("frequency list '" + spec + "': COUNT '" + parts[2] + "' must be an integer 2 .. 100");
     }
-    if (!(a < b)) throw std::invalid_argument("frequency list '" + spec + "': FROM must be below TO");
+    if (!(a < b)) throw Error("frequency list '" + spec + "': FROM must be below TO");
     for (long k = 0; k < n; ++k) out.push_back(a + (b - a) * static_cast<double>(k) / static_cast<double>(n - 1));
   } else {
     std::stringstream ss(spec);
     std::string part;
     while (std::getline(ss, part, ',')) out.push_back(number(part));
-    if (out.empty() || out.size() > 100) throw std::invalid_argument("frequency list '" + spec + "': 1 .. 100 values");
+    if (out.empty() || out.size() > 100) throw Error("frequency list '" + spec + "': 1 .. 100 values");
     std::sort(out.begin(), out.end());
   }
   return out;
 }
 
 void validate(const ReproduceOptions& o) {
-  validate_protocol(o.protocol, std::find(o.experiments.begin(), o.experiments.end(), Experiment::kDisturbance) !=
-                                    o.experiments.end());
-  if (o.controllers.empty()) throw std::invalid_argument("controllers: give at least one controller");
+  check_overrides(o.overrides);
+  const Protocol& a = o.analysis;
+  require(a.chattering_cutoff_hz > 0.0, "chattering_cutoff_hz", a.chattering_cutoff_hz, "> 0 Hz");
+  require(0.0 < a.step_band_fraction && a.step_band_fraction < 1.0, "step_band_fraction", a.step_band_fraction,
+          "(0, 1)");
+  require(a.recovery_band_mm > 0.0, "recovery_band_mm", a.recovery_band_mm, "> 0 mm");
+  if (o.controllers.empty()) throw Error("controllers: give at least one controller");
   std::set<std::string> seen;
   for (const auto& c : o.controllers) {
     if (c.empty() || c.find_first_of(" /\\,") != std::string::npos) {
-      throw std::invalid_argument("controller name '" + c + "': a name such as bs-smc or abs-smc");
+      throw Error("controller name '" + c + "': a name such as bs-smc or abs-smc");
     }
-    if (!seen.insert(c).second) throw std::invalid_argument("controller '" + c + "' given twice");
+    if (!seen.insert(c).second) throw Error("controller '" + c + "' given twice");
   }
   std::set<int> subj;
   for (int s : o.subjects) {
-    if (!(1 <= s && s <= 5)) throw std::invalid_argument("subject " + std::to_string(s) + ": accepted 1 .. 5");
-    if (!subj.insert(s).second) throw std::invalid_argument("subject " + std::to_string(s) + " given twice");
+    if (!(1 <= s && s <= 5)) throw Error("subject " + std::to_string(s) + ": accepted 1 .. 5");
+    if (!subj.insert(s).second) throw Error("subject " + std::to_string(s) + " given twice");
   }
-  if (o.experiments.empty()) throw std::invalid_argument("experiments: give at least one");
+  if (o.experiments.empty()) throw Error("experiments: give at least one");
   const bool wants_subjects =
       std::find(o.experiments.begin(), o.experiments.end(), Experiment::kSineSubject) != o.experiments.end();
-  if (wants_subjects && o.subjects.empty()) throw std::invalid_argument("subjects: give at least one subject (1 .. 5)");
+  if (wants_subjects && o.subjects.empty()) throw Error("subjects: give at least one subject (1 .. 5)");
   if (!(1 <= o.decimation && o.decimation <= 1000)) {
-    throw std::invalid_argument("decimation = " + std::to_string(o.decimation) + ": accepted 1 .. 1000");
+    throw Error("decimation = " + std::to_string(o.decimation) + ": accepted 1 .. 1000");
   }
-  if (o.out_dir.empty()) throw std::invalid_argument("out: an output directory");
+  if (o.out_dir.empty()) throw Error("out: an output directory");
   for (double f : o.sweep_frequencies_hz) {
     require(0.0 < f && f <= 5.0, "sweep frequency", f, "(0, 5] Hz");
   }
@@ -582,9 +591,9 @@ void parallel_for(std::size_t n, unsigned jobs, const std::function<void(std::si
   if (error) std::rethrow_exception(error);
 }
 
-SweepResult sweep_frequency(const ReproduceOptions& o, const runtime::ControllerMaker& maker,
-                            const ReproduceProgress& progress) {
-  validate(o);
+namespace {
+SweepResult sweep(const ReproduceOptions& o, const ExperimentScenarios& scenarios, const Protocol& protocol,
+                  const runtime::ControllerMaker& maker, const ReproduceProgress& progress) {
   SweepResult res;
   res.breakdown_me_pct = o.breakdown_me_pct;
   std::vector<double> freqs = o.sweep_frequencies_hz;
@@ -607,7 +616,7 @@ SweepResult sweep_frequency(const ReproduceOptions& o, const runtime::Controller
   std::size_t done = 0;
   parallel_for(order.size(), o.jobs, [&](std::size_t k) {
     SweepPoint& pt = res.points[order[k]];
-    pt = sweep_point(pt.controller, pt.frequency_hz, o, maker);
+    pt = sweep_point(pt.controller, pt.frequency_hz, scenarios.sine_no_subject, protocol, maker);
     if (progress) {
       std::lock_guard<std::mutex> lock(m);
       progress(++done, order.size(), "sweep " + number_text(pt.frequency_hz) + " Hz " + pt.controller);
@@ -628,6 +637,14 @@ SweepResult sweep_frequency(const ReproduceOptions& o, const runtime::Controller
   }
   return res;
 }
+}  // namespace
+
+SweepResult sweep_frequency(const ReproduceOptions& o, const runtime::ControllerMaker& maker,
+                            const ReproduceProgress& progress) {
+  validate(o);
+  const ExperimentScenarios scenarios = load_experiment_scenarios(o.scenario_dir, {}, o.overrides);
+  return sweep(o, scenarios, protocol_of(scenarios, o.analysis), maker, progress);
+}
 
 ReproduceResult reproduce(const ReproduceOptions& options, const runtime::ControllerMaker& maker,
                           const ReproduceProgress& progress) {
@@ -637,13 +654,17 @@ ReproduceResult reproduce(const ReproduceOptions& options, const runtime::Contro
   res.options = options;
   res.version = SOFTANKLE_VERSION;
   const ReproduceOptions& o = res.options;
+  // The experiments come from their scenario files, the flags' overrides applied.
+  const ExperimentScenarios scenarios = load_experiment_scenarios(o.scenario_dir, o.subjects, o.overrides);
+  res.protocol = protocol_of(scenarios, o.analysis);
+  const Protocol& protocol = res.protocol;
 
-  std::error_code ec;
-  fs::create_directories(o.out_dir, ec);
-  if (ec) throw std::runtime_error("cannot create output directory " + o.out_dir + ": " + ec.message());
+  // Nothing old beside the new: a new or empty directory, or --overwrite (what reproduce writes is removed first).
+  prepare_output_dir(o.out_dir, {"report.md", "summary.json", "logs", "figures"}, o.overwrite);
   if (o.write_logs) {
+    std::error_code ec;
     fs::create_directories(fs::path(o.out_dir) / "logs", ec);
-    if (ec) throw std::runtime_error("cannot create " + (fs::path(o.out_dir) / "logs").string() + ": " + ec.message());
+    if (ec) throw Error(Problem{(fs::path(o.out_dir) / "logs").string(), "", "", "", 0, "cannot create: " + ec.message()});
   }
 
   // The runs: independent, each seeded from the protocol's seed and its own identity (the subject), so the result
@@ -652,7 +673,7 @@ ReproduceResult reproduce(const ReproduceOptions& options, const runtime::Contro
   std::vector<std::size_t> order(jobs.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
   std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
-    return job_duration(jobs[a], o.protocol) > job_duration(jobs[b], o.protocol);
+    return job_duration(jobs[a], protocol) > job_duration(jobs[b], protocol);
   });
   res.runs.resize(jobs.size());
   std::vector<double> periods(jobs.size(), 0.0);
@@ -661,10 +682,9 @@ ReproduceResult reproduce(const ReproduceOptions& options, const runtime::Contro
   parallel_for(order.size(), o.jobs, [&](std::size_t k) {
     const std::size_t i = order[k];
     try {
-      res.runs[i] = execute(jobs[i], o, maker, &periods[i]);
+      res.runs[i] = execute(jobs[i], o, scenarios, protocol, maker, &periods[i]);
     } catch (const std::exception& e) {
-      throw std::runtime_error(run_name(jobs[i].experiment, jobs[i].subject) + " with " + jobs[i].controller + ": " +
-                               e.what());
+      throw Error(run_name(jobs[i].experiment, jobs[i].subject) + " with " + jobs[i].controller + ": " + e.what());
     }
     if (progress) {
       std::lock_guard<std::mutex> lock(m);
@@ -681,7 +701,7 @@ ReproduceResult reproduce(const ReproduceOptions& options, const runtime::Contro
   }
   res.runs_wall_s = seconds_since(t0);
 
-  if (!o.sweep_frequencies_hz.empty()) res.sweep = sweep_frequency(o, maker, progress);
+  if (!o.sweep_frequencies_hz.empty()) res.sweep = sweep(o, scenarios, protocol, maker, progress);
 
   const auto tf = std::chrono::steady_clock::now();
   if (o.figures) res.figure_files = write_figures(res, o.out_dir, o.jobs, &res.warnings);
@@ -691,9 +711,9 @@ ReproduceResult reproduce(const ReproduceOptions& options, const runtime::Contro
   res.report_path = (fs::path(o.out_dir) / "report.md").string();
   res.total_wall_s = seconds_since(t0);
   const std::string summary = render_summary_json(res);
-  write_text(res.summary_path, summary);
-  if (!o.json_path.empty()) write_text(o.json_path, summary);
-  write_text(res.report_path, render_report(res));
+  write_file(res.summary_path, summary);
+  if (!o.json_path.empty()) write_file(o.json_path, summary);
+  write_file(res.report_path, render_report(res));
   return res;
 }
 

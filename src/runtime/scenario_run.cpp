@@ -8,57 +8,8 @@
 
 namespace softankle::runtime {
 
-namespace {
-Vec2 deg(const Vec2& v) { return v * (kPi / 180.0); }
-}  // namespace
-
 model::RangeOfMotion run_range_of_motion(const sim::RunSetup& setup) {
   return setup.subject ? setup.subject->rom : model::RangeOfMotion{};
-}
-
-control::Trajectory make_trajectory(const sim::Scenario& sc, const model::RangeOfMotion& rom) {
-  using control::Trajectory;
-  const sim::TrajectorySpec& t = *sc.trajectory;
-  const double window = std::max(1e-3, sc.duration_s - t.approach_s);
-  Trajectory tr;
-  if (t.kind == "hold") {
-    tr = Trajectory::hold({deg(t.start_deg), window});
-  } else if (t.kind == "step") {
-    tr = Trajectory::step({deg(t.start_deg), deg(t.target_deg), t.step_time_s, window});
-  } else if (t.kind == "sine") {
-    control::SineParams p;
-    p.amplitude_rad = deg(t.amplitude_deg);
-    p.frequency_hz = Vec2::Constant(t.frequency_hz);
-    p.phase_rad = deg(t.phase_deg);
-    p.offset_rad = deg(t.offset_deg);
-    p.duration_s = window;
-    tr = Trajectory::sine(p);
-  } else if (t.kind == "disturbance-sine") {
-    tr = Trajectory::disturbance_sine({deg2rad(t.amplitude_deg[1]), t.frequency_hz, window});
-  } else if (t.kind == "dorsiflexion" || t.kind == "inversion") {
-    control::AxisExerciseParams p;
-    const int axis = t.kind == "dorsiflexion" ? 1 : 0;
-    p.centre_rad = deg2rad(t.offset_deg[axis]);
-    p.amplitude_rad = deg2rad(t.amplitude_deg[axis]);
-    p.frequency_hz = t.frequency_hz;
-    p.other_axis_rad = deg2rad(t.offset_deg[1 - axis]);
-    p.duration_s = window;
-    tr = axis == 1 ? Trajectory::dorsi_plantarflexion(p) : Trajectory::inversion_eversion(p);
-  } else if (t.kind == "circumduction") {
-    control::CircumductionParams p;
-    p.centre_rad = deg(t.offset_deg);
-    p.radius_rad = deg(t.amplitude_deg);
-    p.frequency_hz = t.frequency_hz;
-    p.duration_s = window;
-    tr = Trajectory::circumduction(p);
-  } else if (t.kind == "csv") {
-    tr = Trajectory::from_csv(t.csv_file, rom);
-  } else {
-    throw Error(Problem{sc.file, "trajectory.kind", t.kind, "a trajectory kind"});
-  }
-  if (t.approach_s > 0.0) tr = tr.with_approach(sc.initial_pose_rad, t.approach_s);
-  control::require_safe(tr, rom);
-  return tr;
 }
 
 RunPlan plan_run(const sim::RunSetup& setup, const std::string& controller_name, const std::string& controller_file,
@@ -72,7 +23,7 @@ RunPlan plan_run(const sim::RunSetup& setup, const std::string& controller_name,
       throw Error(Problem{sc.file, "controller", "",
                           "a controller for this closed-loop scenario: give --controller NAME or a 'controller:' key"});
     }
-    plan.trajectory = make_trajectory(sc, rom);
+    plan.trajectory = control::make_trajectory(*sc.trajectory, sc.initial_pose_rad, sc.duration_s, rom);
     plan.controller = maker(plan.controller_name, controller_file, setup);
     if (!plan.controller) throw Error("controller '" + plan.controller_name + "' could not be built");
   } else if (sc.open_loop) {

@@ -1,6 +1,8 @@
 #include <algorithm>
 
+#include "softankle/core/error.hpp"
 #include "softankle/core/fastmath.hpp"
+#include "softankle/model/kinematics.hpp"
 
 #include "softankle/sim/scenario.hpp"
 
@@ -35,6 +37,44 @@ double Profile::at(double t) const noexcept {
   return 0.0;
 }
 
+
+std::vector<double> cycle_onsets_s(const CycleResistance& r, const control::Trajectory& tr) {
+  std::vector<double> t;
+  const double period = tr.period_s();
+  for (std::size_t k = 0; k < r.phases.size(); ++k) {
+    t.push_back(tr.approach_s() + (static_cast<double>(k) + r.onset_phase_deg / 360.0) * period);
+  }
+  return t;
+}
+
+std::vector<ResistanceWindow> expand_cycle_resistance(const CycleResistance& r, const control::Trajectory& tr) {
+  const double period = tr.period_s();
+  if (!(period > 0.0)) {
+    throw Error(Problem{"", "resistance_cycles", "", "a periodic trajectory (sine family)", 0,
+                        "forces per cycle need a trajectory with a period"});
+  }
+  const std::vector<double> onsets = cycle_onsets_s(r, tr);
+  auto point_z = [&](double t) { return (model::rotation(tr.evaluate(t).q) * r.point_m)[2]; };
+  std::vector<ResistanceWindow> w;
+  for (std::size_t k = 0; k < r.phases.size(); ++k) {
+    const CycleResistance::Phase& ph = r.phases[k];
+    if (!(ph.duration_s < period)) {
+      throw Error(Problem{"", "resistance_cycles.phases[" + std::to_string(k) + "].duration_s",
+                          std::to_string(ph.duration_s), "shorter than one cycle (" + std::to_string(period) + " s)"});
+    }
+    if (!(ph.force_n > 0.0 && ph.duration_s > 0.0)) continue;
+    ResistanceWindow win;
+    win.start_s = onsets[k];
+    win.duration_s = ph.duration_s;
+    win.point_m = r.point_m;
+    // The point's desired motion over the window (at most half a cycle, so that it does not reverse).
+    const double span = std::min(ph.duration_s, 0.5 * period);
+    const double dz = point_z(win.start_s + span) - point_z(win.start_s);
+    win.force_n = Vec3(0.0, 0.0, dz > 0.0 ? -ph.force_n : ph.force_n);
+    w.push_back(win);
+  }
+  return w;
+}
 
 ExternalForce external_force_at(const Scenario& sc, double t, const ExternalForce& none) noexcept {
   ExternalForce ext = none;

@@ -10,11 +10,15 @@
 #include <string>
 
 #include "control/ideal_plant.hpp"
+#include "softankle/config/loader.hpp"
 
 namespace softankle::control {
 namespace {
 
 namespace fs = std::filesystem;
+using config::gains_check;
+using config::load_controller_config;
+using config::load_named_controller_config;
 const model::RobotParams kRobot{};
 
 std::string shipped(const std::string& name) {

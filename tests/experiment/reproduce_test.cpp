@@ -19,6 +19,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "softankle/core/error.hpp"
 #include "softankle/experiment/report.hpp"
 #include "softankle/model/kinematics.hpp"
 
@@ -47,39 +48,32 @@ fs::path temp_dir(const std::string& name) {
   return d;
 }
 
-void expect_same(const sim::Scenario& a, const sim::Scenario& b) {
-  SCOPED_TRACE(a.name);
-  EXPECT_EQ(a.name, b.name);
-  EXPECT_DOUBLE_EQ(a.duration_s, b.duration_s);
-  EXPECT_EQ(a.seed, b.seed);
-  EXPECT_EQ(a.subject_id, b.subject_id);
-  EXPECT_DOUBLE_EQ(a.evaluate_from_s, b.evaluate_from_s);
-  EXPECT_TRUE(a.initial_pose_rad.isApprox(b.initial_pose_rad));
-  ASSERT_TRUE(a.trajectory && b.trajectory);
-  const auto& ta = *a.trajectory;
-  const auto& tb = *b.trajectory;
-  EXPECT_EQ(ta.kind, tb.kind);
-  EXPECT_DOUBLE_EQ(ta.approach_s, tb.approach_s);
-  if (ta.kind == "step") {
-    EXPECT_TRUE(ta.start_deg.isApprox(tb.start_deg));
-    EXPECT_TRUE(ta.target_deg.isApprox(tb.target_deg));
-    EXPECT_DOUBLE_EQ(ta.step_time_s, tb.step_time_s);
-  } else {
-    EXPECT_TRUE(ta.amplitude_deg.isApprox(tb.amplitude_deg));
-    EXPECT_DOUBLE_EQ(ta.frequency_hz, tb.frequency_hz);
-    EXPECT_TRUE(ta.phase_deg.isApprox(tb.phase_deg));
-    EXPECT_TRUE(ta.offset_deg.isApprox(tb.offset_deg));
+/// A copy of the shipped scenario files in `dir`, with the step shortened to `step_time_s` + 5 s and the
+/// resistance test to `cycles` phases: none, then 30 N for 2 s (phase iii), then the rest.
+void shortened_scenarios(const fs::path& dir, double step_time_s, std::size_t cycles) {
+  fs::create_directories(dir);
+  for (const auto& e : fs::directory_iterator(fs::path(SOFTANKLE_SOURCE_DIR) / "scenarios")) {
+    fs::copy_file(e.path(), dir / e.path().filename(), fs::copy_options::overwrite_existing);
   }
-  ASSERT_EQ(a.resistance.size(), b.resistance.size());
-  for (std::size_t k = 0; k < a.resistance.size(); ++k) {
-    EXPECT_NEAR(a.resistance[k].start_s, b.resistance[k].start_s, 1e-9);
-    EXPECT_NEAR(a.resistance[k].duration_s, b.resistance[k].duration_s, 1e-9);
-    EXPECT_TRUE(a.resistance[k].force_n.isApprox(b.resistance[k].force_n)) << k;
-    EXPECT_TRUE(a.resistance[k].point_m.isApprox(b.resistance[k].point_m)) << k;
-  }
+  std::string step = read_text((dir / "step.yaml").string());
+  auto replace = [](std::string* t, const std::string& from, const std::string& to) {
+    const auto at = t->find(from);
+    ASSERT_NE(at, std::string::npos) << from;
+    t->replace(at, from.size(), to);
+  };
+  replace(&step, "duration_s: 20", "duration_s: " + std::to_string(step_time_s + 5.0));
+  replace(&step, "step_time_s: 10.0", "step_time_s: " + std::to_string(step_time_s));
+  replace(&step, "evaluate_from_s: 10.0", "evaluate_from_s: " + std::to_string(step_time_s));
+  std::ofstream(dir / "step.yaml") << step;
+  std::string dist = read_text((dir / "disturbance.yaml").string());
+  replace(&dist, "    - {force_n: 10.0, duration_s: 2.0}    # phase ii\n", "");
+  const std::vector<std::string> phases = {"    - {force_n: 0.0}", "    - {force_n: 30.0, duration_s: 2.0}",
+                                           "    - {force_n: 30.0, duration_s: 3.0}"};
+  for (std::size_t k = cycles; k < phases.size(); ++k) replace(&dist, phases[k], "");
+  replace(&dist, "duration_s: 42", "duration_s: " + std::to_string(2.0 + 10.0 * static_cast<double>(cycles)));
+  std::ofstream(dir / "disturbance.yaml") << dist;
 }
 
-// Every number in the JSON is finite; nulls only where a change from a zero figure is undefined.
 void expect_finite(const nlohmann::json& j, const std::string& path, int* numbers) {
   if (j.is_object()) {
     for (auto it = j.begin(); it != j.end(); ++it) expect_finite(it.value(), path + "/" + it.key(), numbers);
@@ -100,33 +94,85 @@ double mean_abs_angle_error(const nlohmann::json& m) {
 
 }  // namespace
 
-TEST(Reproduce, ShippedScenariosAreTheProtocolsDefaults) {
-  const Protocol p;
-  expect_same(config::load_scenario(scenario_file("step")), make_scenario(Experiment::kStep, p));
-  expect_same(config::load_scenario(scenario_file("sine-no-subject")), make_scenario(Experiment::kSineNoSubject, p));
-  for (int s = 1; s <= 5; ++s) {
-    expect_same(config::load_scenario(scenario_file("sine-subject-" + std::to_string(s))),
-                make_scenario(Experiment::kSineSubject, p, s));
-  }
-  expect_same(config::load_scenario(scenario_file("disturbance")), make_scenario(Experiment::kDisturbance, p));
+TEST(Reproduce, TheExperimentsAreTheShippedScenarioFiles) {
+  const ExperimentScenarios s = load_experiment_scenarios("", {1, 2, 3, 4, 5}, {});
+  EXPECT_EQ(s.step.file, scenario_file("step"));
+  EXPECT_EQ(s.of(Experiment::kSineSubject, 3).file, scenario_file("sine-subject-3"));
+  EXPECT_EQ(s.of(Experiment::kSineSubject, 3).subject_id, 3);
+  EXPECT_EQ(s.disturbance.file, scenario_file("disturbance"));
+  // The protocol is what they hold: the paper's.
+  const Protocol p = protocol_of(s, Protocol{});
+  EXPECT_EQ(p.seed, 1u);
+  EXPECT_DOUBLE_EQ(p.frequency_hz, 0.1);
+  EXPECT_DOUBLE_EQ(p.amplitude_deg, 10.0);
+  EXPECT_DOUBLE_EQ(p.approach_s, 2.0);
+  EXPECT_EQ(p.periods, 4);
+  EXPECT_DOUBLE_EQ(p.step_time_s, 10.0);
+  EXPECT_DOUBLE_EQ(p.step_after_s, 10.0);
+  EXPECT_NEAR(p.step_target_deg[0], 10.0, 1e-12);
+  ASSERT_EQ(p.phases.size(), 4u);
+  EXPECT_DOUBLE_EQ(p.phases[3].force_n, 30.0);
+  EXPECT_DOUBLE_EQ(p.phases[3].duration_s, 3.0);
+  EXPECT_EQ(step_duration_s(p), 20.0);
+  EXPECT_EQ(sine_duration_s(p), s.sine_no_subject.duration_s);
+  EXPECT_EQ(disturbance_duration_s(p), s.disturbance.duration_s);
+  EXPECT_THROW(s.of(Experiment::kSineSubject, 6), Error);
 }
 
-TEST(Reproduce, SineRunsEvaluateWholePeriodsAfterTheApproach) {
-  Protocol p;
-  const sim::Scenario s = make_scenario(Experiment::kSineNoSubject, p);
-  EXPECT_DOUBLE_EQ(s.evaluate_from_s, 2.0);
-  EXPECT_DOUBLE_EQ(s.duration_s, 2.0 + 4 * 10.0);  // 4 periods of 10 s
-  p.frequency_hz = 0.25;
-  p.periods = 3;
-  EXPECT_DOUBLE_EQ(make_scenario(Experiment::kSineSubject, p, 2).duration_s, 2.0 + 3 * 4.0);
-  EXPECT_DOUBLE_EQ(make_scenario(Experiment::kDisturbance, p).duration_s, 2.0 + 4 * 4.0);  // one cycle per phase
-  EXPECT_THROW(make_scenario(Experiment::kSineSubject, p, 6), std::invalid_argument);
+TEST(Reproduce, TheFlagsOverrideOnlyWhatTheyChange) {
+  ProtocolOverrides o;
+  o.frequency_hz = 0.25;
+  o.periods = 3;
+  o.seed = 7;
+  const ExperimentScenarios s = load_experiment_scenarios("", {2}, o);
+  EXPECT_EQ(s.sine_no_subject.seed, 7u);
+  EXPECT_DOUBLE_EQ(s.sine_no_subject.trajectory->frequency_hz(), 0.25);
+  EXPECT_DOUBLE_EQ(s.sine_no_subject.duration_s, 2.0 + 3 * 4.0) << "3 periods of 4 s after the approach";
+  EXPECT_DOUBLE_EQ(s.of(Experiment::kSineSubject, 2).duration_s, 2.0 + 3 * 4.0);
+  EXPECT_DOUBLE_EQ(s.disturbance.duration_s, 2.0 + 4 * 4.0) << "the resistance test: one cycle per phase";
+  EXPECT_EQ(s.step.duration_s, 20.0) << "the step has no frequency";
+  EXPECT_EQ(s.step.seed, 7u);
+  EXPECT_FALSE(s.sine_subject[0].has_value()) << "only the subjects asked for";
+  // Without flags the files are taken as they are.
+  const ExperimentScenarios plain = load_experiment_scenarios("", {1}, {});
+  EXPECT_EQ(plain.sine_no_subject.duration_s, 42.0);
+  // An override the experiments cannot take is refused before anything runs, naming the key.
+  ProtocolOverrides fast;
+  fast.frequency_hz = 0.5;  // phase ii's 2 s would last a whole 2-s cycle
+  try {
+    load_experiment_scenarios("", {}, fast);
+    ADD_FAILURE() << "accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("resistance_cycles.phases[1].duration_s = 2: expected shorter than one cycle"),
+              std::string::npos)
+        << e.what();
+  }
+  ProtocolOverrides nan;
+  nan.frequency_hz = std::nan("");
+  EXPECT_THROW(load_experiment_scenarios("", {}, nan), Error);
+}
+
+TEST(Reproduce, AScenarioFileThatIsNotItsExperimentIsRefused) {
+  const fs::path dir = temp_dir("wrong-files");
+  shortened_scenarios(dir, 2.0, 2);
+  fs::copy_file(dir / "sine-subject-2.yaml", dir / "sine-subject-1.yaml", fs::copy_options::overwrite_existing);
+  try {
+    load_experiment_scenarios(dir.string(), {1}, {});
+    ADD_FAILURE() << "accepted subject 2's file as subject 1's";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("subject.id = 2"), std::string::npos) << e.what();
+  }
+  fs::copy_file(dir / "sine-no-subject.yaml", dir / "step.yaml", fs::copy_options::overwrite_existing);
+  EXPECT_THROW(load_experiment_scenarios(dir.string(), {}, {}), Error);
+  fs::remove_all(dir);
 }
 
 TEST(Reproduce, ResistanceStartsAtTheCrestAndHoldsTheToeBack) {
-  const Protocol p;
-  const sim::Scenario sc = make_scenario(Experiment::kDisturbance, p);
-  const control::Trajectory tr = runtime::make_trajectory(sc, model::RangeOfMotion{});
+  const ExperimentScenarios s = load_experiment_scenarios("", {}, {});
+  const sim::RunSetup setup = config::prepare_run(s.disturbance);
+  const sim::Scenario& sc = setup.scenario;
+  const control::Trajectory tr =
+      control::make_trajectory(*sc.trajectory, sc.initial_pose_rad, sc.duration_s, model::RangeOfMotion{});
   ASSERT_EQ(sc.resistance.size(), 3u);  // phase i has none
   const double forces[] = {10.0, 30.0, 30.0}, durations[] = {2.0, 2.0, 3.0};
   for (std::size_t k = 0; k < sc.resistance.size(); ++k) {
@@ -161,7 +207,7 @@ TEST(Reproduce, FrequencyListsParseOrSayWhy) {
   EXPECT_NEAR(f[1] - f[0], 0.05, 1e-12);
   EXPECT_EQ(parse_frequency_list("0.3,0.1"), (std::vector<double>{0.1, 0.3}));
   for (const char* bad : {"0.5:0.05:10", "0.05:0.5", "0:0.5:10", "0.05:0.5:1", "abc", "0.1,x", "0.05:0.5:3.5"}) {
-    EXPECT_THROW(parse_frequency_list(bad), std::invalid_argument) << bad;
+    EXPECT_THROW(parse_frequency_list(bad), Error) << bad;
   }
 }
 
@@ -173,17 +219,14 @@ TEST(Reproduce, OptionsAreChecked) {
     change(x);
     return x;
   };
-  EXPECT_THROW(validate(bad([](ReproduceOptions& x) { x.subjects = {1, 7}; })), std::invalid_argument);
-  EXPECT_THROW(validate(bad([](ReproduceOptions& x) { x.subjects = {2, 2}; })), std::invalid_argument);
-  EXPECT_THROW(validate(bad([](ReproduceOptions& x) { x.controllers = {}; })), std::invalid_argument);
-  EXPECT_THROW(validate(bad([](ReproduceOptions& x) { x.controllers = {"bs-smc", "bs-smc"}; })), std::invalid_argument);
-  EXPECT_THROW(validate(bad([](ReproduceOptions& x) { x.protocol.frequency_hz = 0.0; })), std::invalid_argument);
-  EXPECT_THROW(validate(bad([](ReproduceOptions& x) { x.protocol.frequency_hz = std::nan(""); })),
-               std::invalid_argument);
-  EXPECT_THROW(validate(bad([](ReproduceOptions& x) { x.protocol.periods = 0; })), std::invalid_argument);
-  // A resistance window as long as a period would let the toe's motion reverse under it.
-  EXPECT_THROW(validate(bad([](ReproduceOptions& x) { x.protocol.phases = {{0, 0}, {30, 10.0}}; })),
-               std::invalid_argument);
+  EXPECT_THROW(validate(bad([](ReproduceOptions& x) { x.subjects = {1, 7}; })), Error);
+  EXPECT_THROW(validate(bad([](ReproduceOptions& x) { x.subjects = {2, 2}; })), Error);
+  EXPECT_THROW(validate(bad([](ReproduceOptions& x) { x.controllers = {}; })), Error);
+  EXPECT_THROW(validate(bad([](ReproduceOptions& x) { x.controllers = {"bs-smc", "bs-smc"}; })), Error);
+  EXPECT_THROW(validate(bad([](ReproduceOptions& x) { x.overrides.frequency_hz = 0.0; })), Error);
+  EXPECT_THROW(validate(bad([](ReproduceOptions& x) { x.overrides.frequency_hz = std::nan(""); })), Error);
+  EXPECT_THROW(validate(bad([](ReproduceOptions& x) { x.overrides.periods = 0; })), Error);
+  EXPECT_THROW(validate(bad([](ReproduceOptions& x) { x.analysis.recovery_band_mm = std::nan(""); })), Error);
 }
 
 TEST(Reproduce, ParallelForRunsEveryIndexOnceAndRethrowsTheLowestFailure) {
@@ -206,14 +249,13 @@ TEST(Reproduce, ShortenedReproductionWritesItsFilesAndHoldsThePhysics) {
   ReproduceOptions o;
   o.out_dir = temp_dir("short").string();
   o.subjects = {1, 3};
-  o.protocol.periods = 2;
-  o.protocol.step_time_s = 2.0;
-  o.protocol.step_after_s = 5.0;
-  o.protocol.phases = {{0.0, 0.0}, {30.0, 2.0}};
+  o.overrides.periods = 2;
+  o.scenario_dir = temp_dir("short-scenarios").string();
+  shortened_scenarios(o.scenario_dir, 2.0, 2);  // a 7-s step, two resistance phases (none, then 30 N for 2 s)
   o.json_path = (fs::path(o.out_dir) / "copy.json").string();
   o.jobs = 2;
   std::size_t progress_calls = 0, progress_total = 0;
-  const ReproduceResult result = reproduce(o, default_controller_maker(),
+  const ReproduceResult result = reproduce(o, config::default_controller_maker(),
                                            [&](std::size_t done, std::size_t total, const std::string&) {
                                              ++progress_calls;
                                              EXPECT_EQ(done, progress_calls);
@@ -330,8 +372,8 @@ TEST(Reproduce, ShortenedReproductionWritesItsFilesAndHoldsThePhysics) {
         SCOPED_TRACE(j == 0 ? "theta" : "phi");
         std::vector<double> t, est, own, human;
         for (std::size_t k = 0; k < a.t_s.size(); ++k) {
-          if (a.t_s[k] < o.protocol.approach_s) continue;
-          t.push_back(a.t_s[k] - o.protocol.approach_s);
+          if (a.t_s[k] < result.protocol.approach_s) continue;
+          t.push_back(a.t_s[k] - result.protocol.approach_s);
           est.push_back(a.tau_d_hat_nm[j][k]);
           own.push_back(a.tau_d_hat_nm[j][k] - b.tau_d_hat_nm[j][k]);
           human.push_back(a.human_torque_nm[j][k]);
@@ -345,8 +387,8 @@ TEST(Reproduce, ShortenedReproductionWritesItsFilesAndHoldsThePhysics) {
         const double gain = regression_gain(human, own);
         EXPECT_GT(gain, 0.7);
         EXPECT_LT(gain, 1.6);  // the foot's own inertia and weight come on top of its torque
-        const SineFit fh = fit_sine(t, human, o.protocol.frequency_hz);
-        const SineFit fo = fit_sine(t, own, o.protocol.frequency_hz);
+        const SineFit fh = fit_sine(t, human, result.protocol.frequency_hz);
+        const SineFit fo = fit_sine(t, own, result.protocol.frequency_hz);
         double dphase = rad2deg(fo.phase_rad - fh.phase_rad);
         while (dphase > 180.0) dphase -= 360.0;
         while (dphase <= -180.0) dphase += 360.0;
@@ -384,15 +426,15 @@ TEST(Reproduce, ResultDoesNotDependOnTheNumberOfThreads) {
   ReproduceOptions o;
   o.experiments = {Experiment::kSineNoSubject, Experiment::kSineSubject};
   o.subjects = {2};
-  o.protocol.periods = 1;
+  o.overrides.periods = 1;
   o.write_logs = false;
   o.figures = false;
   o.out_dir = temp_dir("jobs1").string();
   o.jobs = 1;
-  const ReproduceResult one = reproduce(o, default_controller_maker());
+  const ReproduceResult one = reproduce(o, config::default_controller_maker());
   o.out_dir = temp_dir("jobs3").string();
   o.jobs = 3;
-  const ReproduceResult three = reproduce(o, default_controller_maker());
+  const ReproduceResult three = reproduce(o, config::default_controller_maker());
   const std::string a = read_text(one.summary_path), b = read_text(three.summary_path);
   EXPECT_FALSE(a.empty());
   EXPECT_EQ(a, b);
@@ -404,7 +446,7 @@ TEST(Reproduce, AFailingRunNamesItself) {
   ReproduceOptions o;
   o.experiments = {Experiment::kSineNoSubject};
   o.controllers = {"bs-smc"};
-  o.protocol.periods = 1;
+  o.overrides.periods = 1;
   o.figures = false;
   o.write_logs = false;
   o.out_dir = temp_dir("fail").string();
@@ -413,7 +455,7 @@ TEST(Reproduce, AFailingRunNamesItself) {
   try {
     reproduce(o, broken);
     FAIL() << "no exception";
-  } catch (const std::runtime_error& e) {
+  } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("sine-no-subject with bs-smc"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("no controller bs-smc"), std::string::npos) << e.what();
   }

@@ -462,7 +462,7 @@ trajectory:
     req.out_dir = (dir / name).string();
     req.fast = true;
     req.controller = name;
-    out[name] = run(req, experiment::default_controller_maker(), default_backends());
+    out[name] = run(req, config::default_controller_maker(), default_backends());
     const CsvLog log = read_log_csv(out[name].log_path);
     steps[name] = {largest_step(log, 5.0, 15.0), largest_step(log, 45.0, 55.0)};
   }

@@ -72,7 +72,7 @@ TEST(Simulate, AnOpenLoopScenarioRunsThroughTheLoopAndItsSupervisor) {
   SimulateRequest req;
   req.scenario_path = write_temp("open.yaml", kOpenLoop);
   req.out_dir = (temp_dir() / "open").string();
-  const SimulateOutcome out = simulate(req, default_controller_maker());
+  const SimulateOutcome out = simulate(req, config::default_controller_maker());
   EXPECT_EQ(out.controller, "open-loop");
   EXPECT_TRUE(out.completed());
   EXPECT_FALSE(out.supervisor.stopped());
@@ -113,7 +113,7 @@ TEST(Simulate, TheResistanceWindowActsOnThePlatformAndIsInTheRecord) {
   w.duration_s = 0.5;
   w.force_n = Vec3(0, 0, -10);  // (30 N swings the platform faster than the supervisor allows when it lets go)
   s.resistance.push_back(w);
-  const SimulateOutcome out = simulate(s, SimulateRequest{}, default_controller_maker());
+  const SimulateOutcome out = simulate(s, SimulateRequest{}, config::default_controller_maker());
   const auto r = out.active_rows();
   ASSERT_GT(r.size(), 1100u);
   EXPECT_EQ(r[400].f_ext, 0.0);
@@ -134,14 +134,14 @@ TEST(Simulate, GivesTheSameLogBitForBitAsRunFast) {
   sr.scenario_path = scenario;
   sr.controller = "abs-smc";
   sr.out_dir = (temp_dir() / "same-simulate").string();
-  const SimulateOutcome a = simulate(sr, default_controller_maker());
+  const SimulateOutcome a = simulate(sr, config::default_controller_maker());
 
   RunRequest rr;
   rr.scenario_path = scenario;
   rr.controller = "abs-smc";
   rr.fast = true;
   rr.out_dir = (temp_dir() / "same-run").string();
-  const RunOutcome b = run(rr, default_controller_maker(), default_backends());
+  const RunOutcome b = run(rr, config::default_controller_maker(), default_backends());
   ASSERT_TRUE(b.log_complete());
   const std::string la = read_file(a.log_path), lb = read_file(b.log_path);
   ASSERT_GT(la.size(), 1000000u);
@@ -155,7 +155,7 @@ TEST(Simulate, ARunTheSupervisorStopsIsReportedAsStopped) {
   req.scenario_path = write_temp("beyond.yaml", kBeyondTheSupervisorsLimit);
   req.controller = "abs-smc";
   req.out_dir = (temp_dir() / "beyond").string();
-  const SimulateOutcome out = simulate(req, default_controller_maker());
+  const SimulateOutcome out = simulate(req, config::default_controller_maker());
   EXPECT_FALSE(out.completed());
   ASSERT_TRUE(out.supervisor.stopped());
   EXPECT_EQ(out.supervisor.rule, "reference-limit");
@@ -178,8 +178,8 @@ TEST(Simulate, MetricsOnTheFlyEqualThoseOfTheKeptRows) {
   a.controller = "bs-smc";
   SimulateRequest b = a;
   b.keep_records = false;
-  const SimulateOutcome ra = simulate(a, default_controller_maker());
-  const SimulateOutcome rb = simulate(b, default_controller_maker());
+  const SimulateOutcome ra = simulate(a, config::default_controller_maker());
+  const SimulateOutcome rb = simulate(b, config::default_controller_maker());
   EXPECT_TRUE(rb.rows.empty()) << "no per-cycle rows kept";
   const TrackingMetrics kept = tracking_metrics(ra.rows, 2.0, 42.0);
   for (std::size_t i = 0; i < 3; ++i) {
@@ -194,17 +194,17 @@ TEST(Simulate, AnOutputDirectoryWithAnEarlierResultIsRefusedUnlessOverwrite) {
   SimulateRequest req;
   req.scenario_path = write_temp("open3.yaml", kOpenLoop);
   req.out_dir = (temp_dir() / "twice").string();
-  simulate(req, default_controller_maker());
+  simulate(req, config::default_controller_maker());
   std::ofstream(fs::path(req.out_dir) / "notes.txt") << "mine";
   try {
-    simulate(req, default_controller_maker());
+    simulate(req, config::default_controller_maker());
     ADD_FAILURE() << "a second run into the same directory";
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("not empty"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("--overwrite"), std::string::npos) << e.what();
   }
   req.overwrite = true;
-  const auto out = simulate(req, default_controller_maker());
+  const auto out = simulate(req, config::default_controller_maker());
   EXPECT_TRUE(fs::exists(out.log_path));
   EXPECT_EQ(read_file((fs::path(req.out_dir) / "notes.txt").string()), "mine") << "only what simulate writes goes";
 }

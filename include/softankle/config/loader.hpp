@@ -5,9 +5,11 @@
 #include <string>
 #include <vector>
 
+#include "softankle/control/factory.hpp"
 #include "softankle/core/error.hpp"
 #include "softankle/model/params.hpp"
 #include "softankle/model/subject.hpp"
+#include "softankle/runtime/scenario_run.hpp"
 #include "softankle/sim/scenario.hpp"
 
 namespace softankle::config {
@@ -40,5 +42,20 @@ sim::Scenario load_scenario(const std::string& path);
 /// Resolves the scenario's files (robot, truth, subjects; the shipped ones by default) and builds the nominal and the
 /// true robot and the subject (its impedance drawn from the seed). Throws softankle::Error.
 sim::RunSetup prepare_run(const sim::Scenario& scenario);
+
+/// A controller file (config/controllers/*.yaml). Every problem of the file at once (softankle::Error): unknown or
+/// missing keys, values out of range, and gains that violate the paper's eq. (47) (naming the gain).
+control::ControllerConfig load_controller_config(const std::string& path);
+/// config_path("controllers/<name>.yaml"); an oracle name loads its base controller's file, a variant's file must
+/// have the variant's adaptive law.
+control::ControllerConfig load_named_controller_config(const std::string& name);
+/// The conditions on the gains of a controller file, each with its value and whether it holds; for `softankle
+/// gains-check FILE`. A file that cannot be read or has other problems throws softankle::Error; violated gain
+/// conditions do not throw, they are in the list.
+std::vector<control::GainCondition> gains_check(const std::string& path);
+
+/// The controller maker of every command: the shipped configuration of a name (or `controller_file`), the run's
+/// nominal robot (the true one for an oracle).
+runtime::ControllerMaker default_controller_maker();
 
 }  // namespace softankle::config

@@ -13,6 +13,7 @@
 #include <stdexcept>
 #include <string>
 #include <string_view>
+#include <variant>
 #include <vector>
 
 #include "softankle/control/controller.hpp"
@@ -119,11 +120,46 @@ enum class TrajectoryKind : std::uint8_t {
   kSampled,  ///< from CSV or from_samples()
 };
 
-/// "hold", "step", "sine", "paper-sine", "disturbance-sine", "dorsi-plantarflexion", "inversion-eversion",
-/// "circumduction", "sampled".
+/// Each kind's one name (a scenario's `trajectory.kind`, the runs' descriptions): "hold", "step", "sine",
+/// "paper-sine", "disturbance-sine", "dorsi-plantarflexion", "inversion-eversion", "circumduction", "sampled".
 const char* to_string(TrajectoryKind k) noexcept;
 /// The inverse of to_string(); false (out untouched) for anything else.
 bool parse_trajectory_kind(std::string_view name, TrajectoryKind* out);
+/// Every kind's name, in the order of TrajectoryKind.
+std::vector<std::string> trajectory_kind_names();
+
+// ---------------------------------------------------------------------------------------------------------------
+// What a run asks for
+
+/// The kinds that share a parameter struct get a type of their own, so that the alternative of a TrajectorySpec
+/// names its kind.
+struct DisturbanceSineParams : PaperSineParams {};
+struct DorsiPlantarflexionParams : AxisExerciseParams {};
+struct InversionEversionParams : AxisExerciseParams {};
+/// A sampled trajectory read from a CSV file when the run is set up (format in docs/trajectories.md).
+struct SampledParams {
+  std::string file;                       ///< the CSV file
+  Interpolation interpolation = Interpolation::kCubicHermite;
+};
+
+/// One kind's parameters, SI units; the alternatives in the order of TrajectoryKind.
+using TrajectoryParams = std::variant<HoldParams, StepParams, SineParams, PaperSineParams, DisturbanceSineParams,
+                                      DorsiPlantarflexionParams, InversionEversionParams, CircumductionParams,
+                                      SampledParams>;
+
+/// A run's desired trajectory as a value (a scenario's `trajectory:` section): the kind's parameters and the
+/// minimum-jerk approach to it from the run's initial pose. The parameters' duration_s is the run's: it is set by
+/// make_trajectory().
+struct TrajectorySpec {
+  TrajectoryParams params = SineParams{};
+  double approach_s = 2.0;  ///< approach from the initial pose, at rest, to the trajectory's start (0: none) [s]
+  TrajectoryKind kind() const noexcept { return static_cast<TrajectoryKind>(params.index()); }
+  /// Frequency of a periodic kind [Hz] (0 for the others, and for a sine whose axes differ in frequency).
+  double frequency_hz() const noexcept;
+  /// Sets the frequency of a periodic kind (both axes of a sine); false (unchanged) for the others.
+  bool set_frequency_hz(double f) noexcept;
+};
+
 
 // ---------------------------------------------------------------------------------------------------------------
 // The trajectory
@@ -225,6 +261,12 @@ class Trajectory {
   Vec2 approach_start_ = Vec2::Zero();
   Vec2 c3_ = Vec2::Zero(), c4_ = Vec2::Zero(), c5_ = Vec2::Zero();
 };
+
+/// The trajectory of a run of `duration_s` starting at rest at `start_pose_rad`: the spec's kind over the window
+/// after the approach (duration_s - approach_s), preceded by the approach, checked against `rom` (require_safe()).
+/// Throws softankle::Error naming each bad parameter.
+Trajectory make_trajectory(const TrajectorySpec& spec, const Vec2& start_pose_rad, double duration_s,
+                           const model::RangeOfMotion& rom);
 
 /// CSV text of the trajectory sampled at t = k / rate_hz, k = 0, 1, ... up to the last such time not beyond
 /// duration_s() (uniform, so that from_csv accepts it), in the format from_csv reads (t_s,theta_deg,phi_deg;

@@ -28,8 +28,8 @@ struct DisturbancePhase {
   double duration_s = 0.0;
 };
 
-/// The protocols' parameters (EXPERIMENTS.md); the defaults are the paper's experiments as the shipped
-/// scenarios/*.yaml hold them.
+/// The protocols as the scenario files give them (scenarios/{step, sine-no-subject, sine-subject-N,
+/// disturbance}.yaml, the flags' overrides applied; EXPERIMENTS.md), and the analysis' parameters.
 struct Protocol {
   std::uint64_t seed = 1;             ///< every run's seed (the same robot, noise streams and subjects for all)
   double frequency_hz = 0.1;          ///< the sine's frequency f (sine and disturbance tests) [Hz]
@@ -50,26 +50,48 @@ struct Protocol {
   double chattering_cutoff_hz = 5.0;  ///< high-frequency power of the pressure commands above this [Hz]
 };
 
-/// Checks a protocol; throws std::invalid_argument naming the field and the accepted range.
-void validate(const Protocol& p);
+/// What reproduce's flags change in the scenario files (nothing when unset).
+struct ProtocolOverrides {
+  std::optional<std::uint64_t> seed;  ///< every run's seed, 0 .. 2147483647
+  std::optional<double> frequency_hz; ///< the sine's frequency, (0, 5] Hz; the runs keep their number of periods
+  std::optional<int> periods;         ///< evaluated periods of the sine tests, 1 .. 100 (the disturbance test has one
+                                      ///< per phase)
+};
 
 /// Length of each run [s].
 double step_duration_s(const Protocol& p);
 double sine_duration_s(const Protocol& p);         ///< approach + periods / f
 double disturbance_duration_s(const Protocol& p);  ///< approach + phases / f
 
-/// The resistance windows of the disturbance test (one per phase with a force): start at the onset phase of the
-/// phase's cycle, along Z at the toe, the sign opposing the toe's desired motion during the window.
-std::vector<sim::ResistanceWindow> disturbance_windows(const Protocol& p);
 /// The onset time of each phase's cycle [s] (also for a phase without force: the same point of its cycle).
 std::vector<double> phase_onsets_s(const Protocol& p);
 /// The 2-s window of the sine runs kept at every control period for the control-output figure's zoom: from half a
 /// period after the approach [s].
 std::pair<double, double> zoom_window_s(const Protocol& p);
 
-/// The scenario of one run (subject_id 1..5 for kSineSubject, ignored otherwise). At the default protocol these are
-/// the shipped scenarios/{step, sine-no-subject, sine-subject-N, disturbance}.yaml.
-sim::Scenario make_scenario(Experiment e, const Protocol& p, int subject_id = 0);
+/// The paper's experiments as scenario files: step.yaml, sine-no-subject.yaml, sine-subject-1..5.yaml and
+/// disturbance.yaml of one directory, the overrides applied.
+struct ExperimentScenarios {
+  sim::Scenario step, sine_no_subject, disturbance;
+  std::array<std::optional<sim::Scenario>, 5> sine_subject;  ///< subjects 1..5 (those asked for)
+  /// The scenario of one run (subject 1..5 for kSineSubject).
+  const sim::Scenario& of(Experiment e, int subject = 0) const;
+};
+
+/// The directory of the shipped scenarios: $SOFTANKLE_SCENARIO_DIR if set and not empty, else scenarios/ beside the
+/// shipped configuration (config::default_config_dir()).
+std::string default_scenario_dir();
+
+/// Loads the experiments' scenario files from `dir` ("" = the shipped ones) for `subjects` and applies `overrides`;
+/// throws softankle::Error for a file that cannot be read, is not what its experiment needs (naming the key), or an
+/// override out of range.
+ExperimentScenarios load_experiment_scenarios(const std::string& dir, const std::vector<int>& subjects,
+                                              const ProtocolOverrides& overrides);
+/// The protocol the scenarios hold, with the analysis' parameters of `analysis` (its other fields are not used).
+Protocol protocol_of(const ExperimentScenarios& scenarios, const Protocol& analysis);
+/// Applies the overrides to one scenario: the seed; a periodic trajectory's frequency and, with it (or with
+/// `periods`), the duration: approach + cycles / f, cycles the file's (or the resistance's phases, or `periods`).
+void apply_overrides(const ProtocolOverrides& overrides, sim::Scenario* scenario);
 
 // ---------------------------------------------------------------------------------------------------------------
 // Results of one run
@@ -149,11 +171,15 @@ std::vector<double> parse_frequency_list(const std::string& spec);
 
 struct ReproduceOptions {
   std::string out_dir = "results";
+  bool overwrite = false;               ///< out_dir may hold an earlier reproduction (report, summary, logs, figures
+                                        ///< are removed first)
   std::vector<std::string> controllers{"bs-smc", "abs-smc"};
   std::vector<int> subjects{1, 2, 3, 4, 5};
   std::vector<Experiment> experiments{Experiment::kStep, Experiment::kSineNoSubject, Experiment::kSineSubject,
                                       Experiment::kDisturbance};
-  Protocol protocol;
+  std::string scenario_dir;             ///< the experiments' scenario files ("" = the shipped scenarios/)
+  ProtocolOverrides overrides;          ///< what the flags change in them
+  Protocol analysis;                    ///< the analysis' parameters (bands, cutoff); its other fields are not used
   unsigned jobs = 0;                    ///< worker threads; 0: the available cores
   bool write_logs = true;               ///< every run's CSV log under logs/
   bool figures = true;                  ///< PNG figures under figures/ (needs gnuplot; a warning otherwise)
@@ -163,11 +189,12 @@ struct ReproduceOptions {
   double breakdown_me_pct = 25.0;       ///< sweep: tracking breaks down above this worst-axis ME %
 };
 
-/// Checks the options (names, subject ids, protocol); throws std::invalid_argument with a clear message.
+/// Checks the options (names, subject ids, overrides, analysis); throws softankle::Error with a clear message.
 void validate(const ReproduceOptions& o);
 
 struct ReproduceResult {
   ReproduceOptions options;
+  Protocol protocol;                    ///< as the scenario files give it, the overrides applied
   std::string version;
   double control_period_s = 0.0;
   std::vector<RunRecord> runs;          ///< experiment-major in the order of options.experiments, then controllers
@@ -185,7 +212,7 @@ struct ReproduceResult {
 using ReproduceProgress = std::function<void(std::size_t done, std::size_t total, const std::string& label)>;
 
 /// Runs every experiment with every controller, writes out_dir/{report.md, summary.json, logs/, figures/}.
-/// Throws std::invalid_argument for bad options, std::runtime_error when a run fails or a file cannot be written.
+/// Throws softankle::Error for bad options or scenario files, a run that fails or a file that cannot be written.
 ReproduceResult reproduce(const ReproduceOptions& options, const runtime::ControllerMaker& maker,
                           const ReproduceProgress& progress = {});
 

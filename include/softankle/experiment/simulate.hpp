@@ -19,9 +19,6 @@
 
 namespace softankle::experiment {
 
-/// The default controller maker (control::make_controller over the shipped configurations).
-runtime::ControllerMaker default_controller_maker();
-
 struct SimulateRequest {
   std::string scenario_path;
   std::string controller;        ///< "" = the scenario's own, or open loop

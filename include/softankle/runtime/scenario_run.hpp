@@ -38,13 +38,9 @@ model::RangeOfMotion run_range_of_motion(const sim::RunSetup& setup);
 /// by `maker`, the scenario's trajectory checked against the range of motion. Open loop: the scenario's profiles
 /// played as a controller (a controller name is refused), and no tracking-error rule. The supervisor is the
 /// default one for the nominal robot and the range of motion; the loop runs at the robot's control period for the
-/// scenario's duration. Throws softankle::Error, softankle::Error or std::invalid_argument for bad input.
+/// scenario's duration. Throws softankle::Error for bad input.
 RunPlan plan_run(const sim::RunSetup& setup, const std::string& controller_name, const std::string& controller_file,
                  const ControllerMaker& maker);
-
-/// The desired trajectory of a closed-loop scenario (approach from the initial pose included), checked against the
-/// range of motion. Throws softankle::Error.
-control::Trajectory make_trajectory(const sim::Scenario& scenario, const model::RangeOfMotion& rom);
 
 /// Records a run of `plan` can make at most: its cycles, the stop ramp, the time after a fault, and a margin.
 std::size_t record_capacity(const RunPlan& plan);

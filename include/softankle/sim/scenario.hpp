@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "softankle/control/trajectory.hpp"
 #include "softankle/core/types.hpp"
 #include "softankle/model/params.hpp"
 #include "softankle/model/subject.hpp"
@@ -34,26 +35,26 @@ struct OpenLoop {
   std::array<Profile, 3> muscles;
 };
 
-/// The desired trajectory of a closed-loop run, in the file's units (degrees, Hz, seconds).
-struct TrajectorySpec {
-  std::string kind = "sine";          ///< hold | step | sine | disturbance-sine | dorsiflexion | inversion | circumduction | csv
-  Vec2 amplitude_deg{10.0, 10.0};     ///< sine amplitudes [theta, phi]
-  double frequency_hz = 0.1;
-  Vec2 phase_deg{0.0, 90.0};          ///< paper's sine: theta = A sin, phi = A cos = A sin(. + 90 deg)
-  Vec2 offset_deg{0.0, 0.0};
-  Vec2 start_deg{0.0, 0.0};           ///< step: from; hold: the pose
-  Vec2 target_deg{10.0, 10.0};        ///< step: to
-  double step_time_s = 10.0;
-  std::string csv_file;               ///< csv kind: path (relative to the scenario file)
-  double approach_s = 2.0;            ///< minimum-jerk approach from the initial pose (0: none)
-};
-
 /// A window during which an external force acts on the platform (e.g. a hand holding the toe back).
 struct ResistanceWindow {
   double start_s = 0.0;
   double duration_s = 0.0;
   Vec3 point_m{0.12, 0.0, 0.0};       ///< moving frame [m]
   Vec3 force_n = Vec3::Zero();        ///< fixed frame [N]
+};
+
+/// External forces given per cycle of a periodic trajectory (the paper's sudden-resistance test): in cycle k after the
+/// approach, from `onset_phase_deg` into it, a force of phases[k].force_n for phases[k].duration_s along Z at
+/// `point_m`, its sign against the desired motion of that point over the window (at most half a cycle of it).
+/// Expanded into resistance windows when the run is set up (expand_cycle_resistance()).
+struct CycleResistance {
+  struct Phase {
+    double force_n = 0.0;      ///< >= 0; 0: no force in this cycle [N]
+    double duration_s = 0.0;   ///< shorter than a cycle [s]
+  };
+  std::vector<Phase> phases;    ///< one per cycle, from the first cycle after the approach
+  double onset_phase_deg = 0.0; ///< where in its cycle each force starts [deg]
+  Vec3 point_m{0.12, 0.0, 0.0}; ///< moving frame: the toe [m]
 };
 
 /// A plant-level fault switched on at a time (burst muscle, leak, supply loss, stuck valve).
@@ -78,10 +79,11 @@ struct Scenario {
   double pretension_n = 60.0;
   bool sensor_noise = true;
   std::optional<OpenLoop> open_loop;
-  std::optional<TrajectorySpec> trajectory;
+  std::optional<control::TrajectorySpec> trajectory;
   std::string controller;             ///< default controller of a closed-loop scenario ("" = must be given)
   double evaluate_from_s = 0.0;       ///< metrics window start (after the approach) [s]
   std::vector<ResistanceWindow> resistance;
+  std::optional<CycleResistance> cycle_resistance;  ///< expanded into `resistance` when the run is set up
   std::vector<SensorFault> sensor_faults;
   std::vector<ActuatorFaultEvent> actuator_faults;
 };
@@ -96,6 +98,12 @@ struct RunSetup {
   std::optional<model::Subject> subject;  ///< with the impedance drawn for this seed
   std::string robot_file, truth_file, subjects_file;
 };
+
+/// The cycle onsets of a cycle resistance on `trajectory` (the approach, then one cycle per phase) [s].
+std::vector<double> cycle_onsets_s(const CycleResistance& r, const control::Trajectory& trajectory);
+/// The resistance windows of a cycle resistance on `trajectory` (one per phase with a force). Throws
+/// softankle::Error when the trajectory is not periodic or a phase is longer than a cycle.
+std::vector<ResistanceWindow> expand_cycle_resistance(const CycleResistance& r, const control::Trajectory& trajectory);
 
 /// The external force of the scenario at time t of a run: the sum of the resistance windows open at t (the point of
 /// the last one), or `none` (its point kept, no force) when no window is open.
