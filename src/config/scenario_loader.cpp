@@ -128,14 +128,21 @@ control::TrajectorySpec read_trajectory(YamlReader& r, const Node& tr, const std
   const Range amp = closed(0.0, 45.0);
   const Range freq = left_open(0.0, 5.0);
   const double d2r = kPi / 180.0;
-  auto deg2 = [&](const std::string& key, const Vec2& fallback_deg) {
-    return (r.has(tr, key) ? r.vec2(tr, key, ang) : fallback_deg) * d2r;
+  auto deg2 = [&](const std::string& key, const Vec2& fallback_deg) -> Vec2 {
+    Vec2 v = fallback_deg;
+    if (r.has(tr, key)) v = r.vec2(tr, key, ang);
+    return v * d2r;
   };
   auto deg1 = [&](const std::string& key, const Range& range, double fallback_deg) {
     return r.number_or(tr, key, range, fallback_deg) * d2r;
   };
   switch (kind) {
-    case TrajectoryKind::kHold: t.params = HoldParams{r.vec2(tr, "pose_deg", ang) * d2r, 1.0}; break;
+    case TrajectoryKind::kHold: {
+      HoldParams p;
+      p.q_rad = r.vec2(tr, "pose_deg", ang) * d2r;
+      t.params = p;
+      break;
+    }
     case TrajectoryKind::kStep: {
       StepParams p;
       p.q0_rad = r.vec2(tr, "from_deg", ang) * d2r;
@@ -148,7 +155,9 @@ control::TrajectorySpec read_trajectory(YamlReader& r, const Node& tr, const std
       SineParams p;
       p.amplitude_rad = r.vec2(tr, "amplitude_deg", amp) * d2r;
       p.frequency_hz = Vec2::Constant(r.number(tr, "frequency_hz", freq));
-      p.phase_rad = (r.has(tr, "phase_deg") ? r.vec2(tr, "phase_deg", closed(-360.0, 360.0)) : Vec2(0.0, 90.0)) * d2r;
+      Vec2 phase_deg(0.0, 90.0);
+      if (r.has(tr, "phase_deg")) phase_deg = r.vec2(tr, "phase_deg", closed(-360.0, 360.0));
+      p.phase_rad = phase_deg * d2r;
       p.offset_rad = deg2("offset_deg", Vec2::Zero());
       t.params = p;
       break;

@@ -59,7 +59,7 @@ const char* safety_name(std::uint8_t s) {
   return s <= static_cast<std::uint8_t>(SafetyState::kVented) ? to_string(static_cast<SafetyState>(s)) : "unknown";
 }
 
-// A CSV line built in a fixed buffer: std::to_chars gives printf's digits (%.Nf for fixed, %.Ng for general).
+// A CSV line built in a fixed buffer, every number in printf's %.Nf digits.
 class Line {
  public:
   /// printf's %.Nf digits. Fast path: s = v 10^N (10^N exact, one rounding) rounded to an integer and printed as one.
@@ -68,15 +68,18 @@ class Line {
   void fixed(double v, int precision) {
     static constexpr double kPow10[] = {1.0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6};
     const double s = v * kPow10[precision];
-    const double r = std::nearbyint(s);
-    const double frac = std::abs(s - r);
-    if (!(std::abs(s) < 2147483648.0) || !(std::abs(frac - 0.5) > 1e-6)) {
+    if (!(std::abs(s) < 2147483648.0)) {  // large, or not finite
       put(v, std::chars_format::fixed, precision);
       return;
     }
-    auto n = static_cast<std::int64_t>(r);
-    if (n < 0 || (n == 0 && std::signbit(s))) *p_++ = '-';
-    if (n < 0) n = -n;
+    // Nearest integer; near a half (where the product's rounding could decide the digit) std::to_chars decides.
+    const auto n0 = static_cast<std::int64_t>(s >= 0.0 ? s + 0.5 : s - 0.5);
+    if (!(std::abs(std::abs(s - static_cast<double>(n0)) - 0.5) > 1e-6)) {
+      put(v, std::chars_format::fixed, precision);
+      return;
+    }
+    if (n0 < 0 || (n0 == 0 && std::signbit(s))) *p_++ = '-';
+    auto n = static_cast<std::uint64_t>(n0 < 0 ? -n0 : n0);
     char digits[24];
     int k = 0;
     do {
@@ -89,7 +92,6 @@ class Line {
     }
     *p_++ = ',';
   }
-  void general(double v, int precision) { put(v, std::chars_format::general, precision); }
   template <typename Int>
   void integer(Int v) {
     p_ = std::to_chars(p_, end_, v).ptr;
@@ -125,10 +127,6 @@ class Line {
 template <std::size_t N>
 void fixed_all(Line& l, const std::array<double, N>& a, double scale, int precision) {
   for (double v : a) l.fixed(v * scale, precision);
-}
-template <std::size_t N>
-void general_all(Line& l, const std::array<double, N>& a, int precision) {
-  for (double v : a) l.general(v, precision);
 }
 constexpr double kDeg = 180.0 / kPi;
 }  // namespace
@@ -167,18 +165,18 @@ void append_log_csv_line(const LogRecord& r, std::string* out) {
   fixed_all(l, r.u, 1.0, 5);
   fixed_all(l, r.p_cmd, 1e-5, 5);
   fixed_all(l, r.f_cmd, 1.0, 3);
-  general_all(l, r.s, 6);
-  general_all(l, r.tau, 6);
-  general_all(l, r.tau_achieved, 6);
-  general_all(l, r.tau_d_hat, 6);
-  general_all(l, r.beta_hat, 6);
+  fixed_all(l, r.s, 1.0, 6);
+  fixed_all(l, r.tau, 1.0, 6);
+  fixed_all(l, r.tau_achieved, 1.0, 6);
+  fixed_all(l, r.tau_d_hat, 1.0, 6);
+  fixed_all(l, r.beta_hat, 1.0, 6);
   if (r.has_truth != 0) {
     fixed_all(l, r.q_true, kDeg, 5);
     fixed_all(l, r.p_true, 1e-5, 5);
     fixed_all(l, r.f_true, 1.0, 3);
-    general_all(l, r.tau_human, 6);
-    general_all(l, r.tau_ext, 6);
-    l.general(r.f_ext, 4);
+    fixed_all(l, r.tau_human, 1.0, 6);
+    fixed_all(l, r.tau_ext, 1.0, 6);
+    l.fixed(r.f_ext, 4);
   } else {
     l.empty(13);
   }

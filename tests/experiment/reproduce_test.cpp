@@ -276,7 +276,9 @@ TEST(Reproduce, ShortenedReproductionWritesItsFilesAndHoldsThePhysics) {
     for (const auto& run : r.runs) {
       // Every run goes through the supervisor. BS-SMC's all run to the end; where the supervisor stopped one (ABS-SMC
       // letting go of a held 30 N swings the platform past the speed limit), the report and the summary say so.
-      if (run.controller == "bs-smc") EXPECT_TRUE(run.completed) << run.name << ": " << run.supervisor.text;
+      if (run.controller == "bs-smc") {
+        EXPECT_TRUE(run.completed) << run.name << ": " << run.supervisor.text;
+      }
       if (!run.completed) {
         EXPECT_TRUE(run.supervisor.stopped());
         EXPECT_NE(report_text.find("| " + run.name + " † | " + run.controller), std::string::npos) << run.name;

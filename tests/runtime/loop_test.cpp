@@ -381,7 +381,9 @@ TEST(Loop, ADetectedFaultRampsDownLatchesAtTheVentAndEndsAfterTheHoldTime) {
       EXPECT_EQ(r.fault_cycle, 300u);
       EXPECT_EQ(std::string(r.fault.data()), "estop estop=1 limit=0");
     }
-    if (r.cycle >= 300) EXPECT_NE(r.safety_state, 0) << "cycle " << r.cycle;
+    if (r.cycle >= 300) {
+      EXPECT_NE(r.safety_state, 0) << "cycle " << r.cycle;
+    }
   }
   EXPECT_EQ(detected, 1u);
   EXPECT_EQ(latched, 1u);

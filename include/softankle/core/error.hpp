@@ -11,12 +11,12 @@ namespace softankle {
 
 /// One thing that is wrong.
 struct Problem {
-  std::string file;      ///< the file (or the name of the input) it is in; "" when not tied to a file
-  std::string key;       ///< dotted key or column or option, e.g. "valve.time_constant_s[2]", "theta_deg", "--rate"
-  std::string value;     ///< the offending value as written ("" if missing)
-  std::string expected;  ///< what is accepted, e.g. "a number in [0.001, 1]" ("" when nothing is to be said)
+  std::string file{};    ///< the file (or the name of the input) it is in; "" when not tied to a file
+  std::string key{};     ///< dotted key or column or option, e.g. "valve.time_constant_s[2]", "theta_deg", "--rate"
+  std::string value{};   ///< the offending value as written ("" if missing)
+  std::string expected{};  ///< what is accepted, e.g. "a number in [0.001, 1]" ("" when nothing is to be said)
   int line = 0;          ///< 1-based line (or CSV row) of the value; 0 if unknown
-  std::string issue;     ///< what is wrong when that is more than "not what is accepted", e.g. "not a number"
+  std::string issue{};   ///< what is wrong when that is more than "not what is accepted", e.g. "not a number"
   /// "file:line: key = value: issue; expected <expected>", the parts that are empty left out; "key is missing"
   /// when a key has no value and no issue; "file:line: value: ..." for a problem of a whole input (no key).
   std::string message() const;

@@ -133,8 +133,9 @@ inline bool controlled(const LogRecord& r) noexcept { return (r.loop_flags & kLo
 /// The CSV header line (no newline): every column with its unit (angles deg, positions mm, pressures bar, voltages
 /// V, torques N m, forces N, times s), the ground-truth columns, then `fault`.
 std::string log_csv_header();
-/// Appends one record as a CSV line (with its newline) to `out`. printf's digits (%.5f for angles, ...), written
-/// with std::to_chars.
+/// Appends one record as a CSV line (with its newline) to `out`, every number fixed-point in printf's digits: angles
+/// %.5f deg, positions %.4f mm, pressures %.5f bar, voltages %.5f V, forces %.3f N, torques and the controller's
+/// internals %.6f, times %.6f s.
 void append_log_csv_line(const LogRecord& r, std::string* out);
 /// One record as a CSV line (no newline).
 std::string log_csv_line(const LogRecord& r);
