@@ -26,6 +26,10 @@ find_package(yaml-cpp REQUIRED)
 find_package(fmt REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(Threads REQUIRED)
+# libsodium (Debian: libsodium-dev) for the I/O link's HMAC-SHA256 and its random session ids (docs/protocol.md);
+# it ships a pkg-config file, no CMake package.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(SODIUM REQUIRED IMPORTED_TARGET libsodium>=1.0.18)
 
 add_library(softankle_warnings INTERFACE)
 target_compile_options(softankle_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
@@ -47,7 +51,8 @@ target_include_directories(softankle PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:include>)
 target_link_libraries(softankle PUBLIC Eigen3::Eigen Threads::Threads
-                      PRIVATE yaml-cpp fmt::fmt nlohmann_json::nlohmann_json $<BUILD_INTERFACE:softankle_warnings>)
+                      PRIVATE yaml-cpp fmt::fmt nlohmann_json::nlohmann_json PkgConfig::SODIUM
+                              $<BUILD_INTERFACE:softankle_warnings>)
 target_compile_definitions(softankle PUBLIC EIGEN_MPL2_ONLY
                            PRIVATE SOFTANKLE_VERSION="${PROJECT_VERSION}"
                                    SOFTANKLE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

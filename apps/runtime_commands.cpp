@@ -135,6 +135,7 @@ void add_run(CLI::App& app, Registry& reg) {
   auto quiet = std::make_shared<bool>(false);
   auto json = std::make_shared<bool>(false);
   auto no_rt = std::make_shared<bool>(false);
+  auto key_file = std::make_shared<std::string>();
   sub->add_option("scenario", req->scenario_path, "scenario file (YAML)")->required()->check(CLI::ExistingFile);
   sub->add_option("--backend", req->backend, "sim (in-process simulated robot) or udp://HOST:PORT")
       ->default_str("sim");
@@ -150,9 +151,22 @@ void add_run(CLI::App& app, Registry& reg) {
   sub->add_flag("--no-rt", *no_rt, "do not ask for locked memory and a real-time priority");
   sub->add_flag("--quiet", *quiet, "no status line");
   sub->add_flag("--json", *json, "print the summary as one JSON object");
+  sub->add_option("--key", *key_file, "udp backend: authenticate every frame with the key in FILE, as the box does "
+                                      "(same as udp://HOST:PORT?key=FILE; docs/protocol.md)")
+      ->type_name("FILE");
   reg.on(sub, [=] {
     runtime::RunRequest r = *req;
     r.realtime_setup = !*no_rt;
+    if (!key_file->empty()) {
+      if (runtime::backend_scheme(r.backend) != "udp") {
+        throw UsageError("--key " + *key_file + ": only the udp backend takes a key (--backend udp://HOST:PORT)");
+      }
+      if (r.backend.find('?') != std::string::npos) {
+        throw UsageError("--key " + *key_file + ": the backend '" + r.backend + "' has options already; give the "
+                         "key once");
+      }
+      r.backend += "?key=" + *key_file;
+    }
     return cmd_run(r, *quiet, *json);
   });
 }

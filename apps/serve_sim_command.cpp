@@ -11,6 +11,7 @@
 #include <string>
 
 #include "commands.hpp"
+#include "softankle/runtime/link_key.hpp"
 #include "softankle/runtime/loop.hpp"
 #include "softankle/runtime/sim_server.hpp"
 #include "softankle/sim/runner.hpp"
@@ -38,7 +39,12 @@ struct ServeRequest {
   int hold_ticks = 20;
   bool json = false;
   bool realtime = true;      // lock memory, SCHED_FIFO for the serving thread
+  std::string key_file;      // "" = no key
 };
+
+std::uint64_t by_status(const runtime::SimServerStats& s, runtime::FrameStatus st) {
+  return s.rejected_by_status[static_cast<std::size_t>(st)];
+}
 
 // The same period rule as `softankle run --rate` (sub-steps of at most 0.5 ms).
 void set_period(model::RobotParams* r, double period) {
@@ -69,9 +75,10 @@ int cmd_serve_sim(const ServeRequest& req) {
   if (req.duration_s >= 0.0) o.duration_s = req.duration_s;
   std::unique_ptr<runtime::SimServer> server;
   try {
+    if (!req.key_file.empty()) o.key = std::make_shared<const runtime::LinkKey>(runtime::load_link_key(req.key_file));
     server = std::make_unique<runtime::SimServer>(setup, o);
   } catch (const std::invalid_argument& e) {
-    throw UsageError(e.what());
+    throw UsageError(std::string("serve-sim: ") + e.what());
   }
   std::string err;
   if (!server->open(&err)) throw std::runtime_error(err);
@@ -80,10 +87,11 @@ int cmd_serve_sim(const ServeRequest& req) {
   install_stop_signal_handler(on_serve_stop_signal);
 
   // The first line names the address (a script may read the port from it when --port 0 chose one).
-  fmt::print("serve-sim: {} on {} at {:g} Hz; loss {:g}, delay {} ticks, reorder {:g}, hold {} ticks; waiting for a "
-             "client (Ctrl-C stops)\n",
+  fmt::print("serve-sim: {} on {} at {:g} Hz; loss {:g}, delay {} ticks, reorder {:g}, hold {} ticks; {}; waiting "
+             "for a client (Ctrl-C stops)\n",
              scenario.name, server->address(), 1.0 / server->period_s(), req.loss, req.delay_ticks, req.reorder,
-             req.hold_ticks);
+             req.hold_ticks, o.key ? "frames authenticated (HMAC-SHA256, key " + req.key_file + ")"
+                                   : std::string("no key (frames not authenticated)"));
   std::fflush(stdout);
   // The box's thread at a real-time priority just below the loop's (run asks for 80): on one machine, a box that
   // waits behind other work starves the loop of samples, which a real I/O box would not do.
@@ -110,10 +118,22 @@ int cmd_serve_sim(const ServeRequest& req) {
     j["delayed"] = s.delayed;
     j["reordered"] = s.reordered;
     j["send_failures"] = s.send_failures;
+    j["authenticated"] = o.key != nullptr;
     j["hellos"] = s.hellos;
+    j["sessions"] = s.sessions;
+    j["session_timeouts"] = s.session_timeouts;
     j["commands"] = s.commands;
     j["stale_commands"] = s.stale_commands;
     j["rejected"] = s.rejected;
+    j["hello_refused"] = s.hello_refused;
+    j["foreign_rejected"] = s.foreign_rejected;
+    j["expired_rejected"] = s.expired_rejected;
+    j["discarded"] = s.discarded;
+    nlohmann::json statuses = nlohmann::json::object();
+    for (std::size_t i = 0; i < s.rejected_by_status.size(); ++i) {
+      if (s.rejected_by_status[i] > 0) statuses[runtime::to_string(static_cast<runtime::FrameStatus>(i))] = s.rejected_by_status[i];
+    }
+    j["rejected_by_status"] = statuses;
     j["holding_ticks"] = s.holding_ticks;
     j["vented_ticks"] = s.vented_ticks;
     std::puts(j.dump().c_str());
@@ -124,8 +144,20 @@ int cmd_serve_sim(const ServeRequest& req) {
                "send failures {})\n",
                s.ticks, s.late_ticks, s.plant_steps, s.frames_sent, s.dropped, s.delayed, s.reordered,
                s.send_failures);
-    fmt::print("  received {} commands ({} stale), {} hellos, {} datagrams rejected; held {} ticks, vented {} ticks\n",
-               s.commands, s.stale_commands, s.hellos, s.rejected, s.holding_ticks, s.vented_ticks);
+    fmt::print("  received {} commands ({} stale), {} hellos, {} sessions ({} timed out); held {} ticks, vented {} "
+               "ticks\n",
+               s.commands, s.stale_commands, s.hellos, s.sessions, s.session_timeouts, s.holding_ticks, s.vented_ticks);
+    using runtime::FrameStatus;
+    const std::uint64_t auth = by_status(s, FrameStatus::kBadMac) + by_status(s, FrameStatus::kNoMac) +
+                               by_status(s, FrameStatus::kUnexpectedMac);
+    std::uint64_t malformed = 0;
+    for (const std::uint64_t n : s.rejected_by_status) malformed += n;
+    malformed -= auth + by_status(s, FrameStatus::kBadVersion);
+    fmt::print("  refused {} datagrams: {} hellos while a session was live, {} commands from another sender or "
+               "session, {} of a timed-out session, {} failed authentication, {} of another protocol version, {} "
+               "malformed\n",
+               s.rejected, s.hello_refused, s.foreign_rejected, s.expired_rejected, auth,
+               by_status(s, FrameStatus::kBadVersion), malformed);
   }
   return served ? 0 : 1;
 }
@@ -157,6 +189,9 @@ void add_serve_sim_command(CLI::App& app, Registry& reg) {
   sub->add_option("--hold-ticks", req->hold_ticks, "periods the last command is held without a new one, then the "
                                                    "valves vent")
       ->check(CLI::Range(0, 100000));
+  sub->add_option("--key", req->key_file, "authenticate every frame with HMAC-SHA256 and the key in FILE (64 hex "
+                                          "digits, mode 0600; docs/protocol.md); run must be given the same key")
+      ->type_name("FILE");
   sub->add_flag("--json", req->json, "print the counters as one JSON object at the end");
   sub->add_flag("--no-rt", [req](std::int64_t) { req->realtime = false; },
                 "do not ask for locked memory and a real-time priority (SCHED_FIFO 79)");

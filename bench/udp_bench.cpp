@@ -60,6 +60,7 @@ runtime::Frame measurement_frame() {
   f.measurement.sample.pressure_pa = Vec3(2e5, 1.8e5, 2.2e5);
   f.measurement.sample.supply_pa = 6e5;
   f.measurement.command_echo = 12344;
+  f.session = 0x5E5510Dull;
   return f;
 }
 
@@ -68,8 +69,18 @@ runtime::Frame command_frame() {
   f.type = runtime::FrameType::kCommand;
   f.sequence = 12345;
   f.timestamp_ns = 987654321;
+  f.session = 0x5E5510Dull;
   f.command.voltage_v = Vec3(1.5, 1.7, 1.2);
   return f;
+}
+
+const runtime::LinkKey& bench_key() {
+  static const runtime::LinkKey key([] {
+    std::array<std::uint8_t, runtime::LinkKey::kKeySize> k{};
+    for (std::size_t i = 0; i < k.size(); ++i) k[i] = static_cast<std::uint8_t>(0x40 + i);
+    return k;
+  }());
+  return key;
 }
 
 }  // namespace
@@ -100,6 +111,32 @@ static void BM_Codec_Decode(benchmark::State& st, runtime::Frame f) {
 }
 BENCHMARK_CAPTURE(BM_Codec_Decode, Measurement, measurement_frame());
 BENCHMARK_CAPTURE(BM_Codec_Decode, Command, command_frame());
+
+// With the link's key: the HMAC-SHA256 tag made (encode) and checked (decode).
+static void BM_Codec_EncodeKeyed(benchmark::State& st, runtime::Frame f) {
+  std::array<std::uint8_t, runtime::kMaxFrameSize> buf{};
+  std::size_t n = 0;
+  for (auto _ : st) {
+    ++f.sequence;
+    benchmark::DoNotOptimize(runtime::encode_frame(f, buf, &n, &bench_key()));
+    benchmark::DoNotOptimize(buf.data());
+  }
+}
+BENCHMARK_CAPTURE(BM_Codec_EncodeKeyed, Measurement, measurement_frame());
+BENCHMARK_CAPTURE(BM_Codec_EncodeKeyed, Command, command_frame());
+
+static void BM_Codec_DecodeKeyed(benchmark::State& st, runtime::Frame f) {
+  std::array<std::uint8_t, runtime::kMaxFrameSize> buf{};
+  std::size_t n = 0;
+  runtime::encode_frame(f, buf, &n, &bench_key());
+  runtime::Frame out;
+  for (auto _ : st) {
+    benchmark::DoNotOptimize(runtime::decode_frame(std::span<const std::uint8_t>(buf.data(), n), &out, &bench_key()));
+    benchmark::DoNotOptimize(&out);
+  }
+}
+BENCHMARK_CAPTURE(BM_Codec_DecodeKeyed, Measurement, measurement_frame());
+BENCHMARK_CAPTURE(BM_Codec_DecodeKeyed, Command, command_frame());
 
 static void BM_Codec_Crc32(benchmark::State& st) {
   std::array<std::uint8_t, runtime::kMaxFrameSize - runtime::kFrameCrcSize> buf{};

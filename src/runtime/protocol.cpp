@@ -69,9 +69,11 @@ void get_vec(const std::uint8_t* p, V* v) noexcept {
   for (int i = 0; i < N; ++i) (*v)[i] = get_f64(p + 8 * i);
 }
 
-// Payload checks shared by the encoder (what may be sent) and the decoder (what may be accepted).
+// Header and payload checks shared by the encoder (what may be sent) and the decoder (what may be accepted).
 FrameStatus check_payload(const Frame& f) noexcept {
   if (f.sequence == 0) return FrameStatus::kBadField;
+  // A hello opens a session, so it has no id yet; every other frame belongs to one.
+  if ((f.type == FrameType::kHello) != (f.session == 0)) return FrameStatus::kBadField;
   switch (f.type) {
     case FrameType::kHello: return FrameStatus::kOk;
     case FrameType::kAck:
@@ -110,6 +112,9 @@ const char* to_string(FrameStatus s) noexcept {
     case FrameStatus::kNonFinite: return "non-finite";
     case FrameStatus::kBadField: return "bad-field";
     case FrameStatus::kBufferTooSmall: return "buffer-too-small";
+    case FrameStatus::kBadMac: return "bad-mac";
+    case FrameStatus::kNoMac: return "no-mac";
+    case FrameStatus::kUnexpectedMac: return "unexpected-mac";
     case FrameStatus::kCount: break;
   }
   return "unknown";
@@ -127,7 +132,7 @@ std::size_t payload_size(FrameType t) noexcept {
 
 std::size_t frame_size(FrameType t) noexcept {
   const std::size_t n = payload_size(t);
-  return n == 0 ? 0 : kFrameHeaderSize + n + kFrameCrcSize;
+  return n == 0 ? 0 : kFrameOverhead + n;
 }
 
 std::uint32_t crc32(std::span<const std::uint8_t> data, std::uint32_t crc) noexcept {
@@ -136,13 +141,13 @@ std::uint32_t crc32(std::span<const std::uint8_t> data, std::uint32_t crc) noexc
   return ~c;
 }
 
-FrameStatus encode_frame(const Frame& f, std::span<std::uint8_t> out, std::size_t* size) noexcept {
+FrameStatus encode_frame(const Frame& f, std::span<std::uint8_t> out, std::size_t* size, const LinkKey* key) noexcept {
   *size = 0;
   const std::size_t n = payload_size(f.type);
   if (n == 0) return FrameStatus::kBadType;
   const FrameStatus check = check_payload(f);
   if (check != FrameStatus::kOk) return check;
-  const std::size_t total = kFrameHeaderSize + n + kFrameCrcSize;
+  const std::size_t total = kFrameOverhead + n;
   if (out.size() < total) return FrameStatus::kBufferTooSmall;
 
   std::uint8_t* p = out.data();
@@ -152,16 +157,19 @@ FrameStatus encode_frame(const Frame& f, std::span<std::uint8_t> out, std::size_
   put_u16(p + 6, static_cast<std::uint16_t>(n));
   put_u64(p + 8, f.sequence);
   put_u64(p + 16, f.timestamp_ns);
+  put_u64(p + 24, f.session);
   std::uint8_t* q = p + kFrameHeaderSize;
   std::memset(q, 0, n);
   switch (f.type) {
     case FrameType::kHello:
       put_u32(q, f.hello.period_ns);
+      put_u64(q + 8, f.hello.nonce);
       break;
     case FrameType::kAck:
       put_u32(q, f.ack.period_ns);
       put_u32(q + 4, f.ack.hold_ticks);
       put_u64(q + 8, f.ack.next_sequence);
+      put_u64(q + 16, f.ack.nonce);
       break;
     case FrameType::kCommand:
       put_vec<3>(q + kCmdVoltage, f.command.voltage_v);
@@ -181,42 +189,67 @@ FrameStatus encode_frame(const Frame& f, std::span<std::uint8_t> out, std::size_
       break;
     }
   }
-  put_u32(p + kFrameHeaderSize + n, crc32(std::span<const std::uint8_t>(p, kFrameHeaderSize + n)));
+  std::uint8_t* tag = p + kFrameHeaderSize + n;
+  if (key != nullptr) {
+    LinkKey::Tag t;
+    key->tag(std::span<const std::uint8_t>(p, kFrameHeaderSize + n), &t);
+    std::memcpy(tag, t.data(), t.size());
+  } else {
+    std::memset(tag, 0, kFrameTagSize);
+  }
+  put_u32(tag + kFrameTagSize, crc32(std::span<const std::uint8_t>(p, kFrameHeaderSize + n + kFrameTagSize)));
   *size = total;
   return FrameStatus::kOk;
 }
 
-FrameStatus decode_frame(std::span<const std::uint8_t> data, Frame* out) noexcept {
+FrameStatus decode_frame(std::span<const std::uint8_t> data, Frame* out, const LinkKey* key) noexcept {
   const std::uint8_t* p = data.data();
   const std::size_t size = data.size();
-  if (size < kFrameHeaderSize + kFrameCrcSize) return FrameStatus::kTooShort;
+  if (size < kFrameOverhead) return FrameStatus::kTooShort;
   if (std::memcmp(p, kFrameMagic.data(), kFrameMagic.size()) != 0) return FrameStatus::kBadMagic;
   if (p[4] != kProtocolVersion) return FrameStatus::kBadVersion;
   if (!known_type(p[5])) return FrameStatus::kBadType;
   const auto type = static_cast<FrameType>(p[5]);
   const std::size_t n = payload_size(type);
   if (get_u16(p + 6) != n) return FrameStatus::kBadLength;
-  const std::size_t total = kFrameHeaderSize + n + kFrameCrcSize;
+  const std::size_t total = kFrameOverhead + n;
   if (size < total) return FrameStatus::kTooShort;
   if (size > total) return FrameStatus::kTooLong;
-  if (crc32(std::span<const std::uint8_t>(p, kFrameHeaderSize + n)) != get_u32(p + kFrameHeaderSize + n)) {
+  const std::uint8_t* tag = p + kFrameHeaderSize + n;
+  if (crc32(std::span<const std::uint8_t>(p, kFrameHeaderSize + n + kFrameTagSize)) !=
+      get_u32(tag + kFrameTagSize)) {
     return FrameStatus::kBadCrc;
+  }
+  // The tag before any field is read: nothing of a frame that is not authentic is looked at.
+  std::uint8_t any = 0;
+  for (std::size_t i = 0; i < kFrameTagSize; ++i) any |= tag[i];
+  if (key != nullptr) {
+    if (any == 0) return FrameStatus::kNoMac;
+    if (!key->verify(std::span<const std::uint8_t>(p, kFrameHeaderSize + n),
+                     std::span<const std::uint8_t, kFrameTagSize>(tag, kFrameTagSize))) {
+      return FrameStatus::kBadMac;
+    }
+  } else if (any != 0) {
+    return FrameStatus::kUnexpectedMac;
   }
 
   Frame f;
   f.type = type;
   f.sequence = get_u64(p + 8);
   f.timestamp_ns = get_u64(p + 16);
+  f.session = get_u64(p + 24);
   const std::uint8_t* q = p + kFrameHeaderSize;
   switch (type) {
     case FrameType::kHello:
       f.hello.period_ns = get_u32(q);
       if (get_u32(q + 4) != 0) return FrameStatus::kBadField;
+      f.hello.nonce = get_u64(q + 8);
       break;
     case FrameType::kAck:
       f.ack.period_ns = get_u32(q);
       f.ack.hold_ticks = get_u32(q + 4);
       f.ack.next_sequence = get_u64(q + 8);
+      f.ack.nonce = get_u64(q + 16);
       break;
     case FrameType::kCommand:
       get_vec<3>(q + kCmdVoltage, &f.command.voltage_v);

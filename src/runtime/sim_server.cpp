@@ -46,8 +46,9 @@ void validate(const LinkImpairment& im) {
 }
 
 SimServer::SimServer(const sim::RunSetup& setup, const SimServerOptions& options)
-    : options_(options), impairment_(options.impairment), rng_(options.impairment.seed) {
+    : options_(options), key_(options.key.get()), impairment_(options.impairment), rng_(options.impairment.seed) {
   validate(options_.impairment);
+  init_link_crypto();  // session ids are drawn on the ticking thread
   if (!(options_.duration_s > 0.0)) {
     throw std::invalid_argument("serve duration " + std::to_string(options_.duration_s) + " s: must be positive");
   }
@@ -111,9 +112,16 @@ SimServerStats SimServer::stats() const noexcept {
   s.reordered = get(counters_.reordered);
   s.send_failures = get(counters_.send_failures);
   s.hellos = get(counters_.hellos);
+  s.sessions = get(counters_.sessions);
+  s.session_timeouts = get(counters_.session_timeouts);
   s.commands = get(counters_.commands);
   s.stale_commands = get(counters_.stale_commands);
   s.rejected = get(counters_.rejected);
+  for (std::size_t i = 0; i < s.rejected_by_status.size(); ++i) s.rejected_by_status[i] = get(counters_.by_status[i]);
+  s.hello_refused = get(counters_.hello_refused);
+  s.foreign_rejected = get(counters_.foreign_rejected);
+  s.expired_rejected = get(counters_.expired_rejected);
+  s.discarded = get(counters_.discarded);
   s.holding_ticks = get(counters_.holding_ticks);
   s.vented_ticks = get(counters_.vented_ticks);
   s.last_command_seq = get(counters_.last_command_seq);
@@ -143,31 +151,52 @@ void SimServer::receive() noexcept {
 void SimServer::handle(const std::uint8_t* data, std::size_t size, std::size_t real_size, const void* from,
                        unsigned from_len) noexcept {
   Frame f;
-  if (real_size > size || decode_frame(std::span<const std::uint8_t>(data, size), &f) != FrameStatus::kOk ||
-      from_len != sizeof(sockaddr_in)) {
+  const FrameStatus st = real_size > size ? FrameStatus::kTooLong
+                                          : decode_frame(std::span<const std::uint8_t>(data, size), &f, key_);
+  if (st != FrameStatus::kOk) {
+    bump(counters_.by_status[static_cast<std::size_t>(st)]);
+    bump(counters_.rejected);
+    return;
+  }
+  if (from_len != sizeof(sockaddr_in)) {
     bump(counters_.rejected);
     return;
   }
   sockaddr_in src{};
   std::memcpy(&src, from, sizeof src);
+  const bool from_client = session_ != SessionState::kNone && client_len_ == from_len &&
+                           std::memcmp(client_addr_.data(), &src, sizeof src) == 0;
   if (f.type == FrameType::kHello) {
     if (!is_loopback(src)) {
+      bump(counters_.hello_refused);
       bump(counters_.rejected);
       return;
     }
-    // A new session (or the same client again): its commands count from 1; the plant goes on as it is.
-    std::memcpy(client_addr_.data(), &src, sizeof src);
-    client_len_ = from_len;
-    has_client_ = true;
-    applied_seq_ = 0;
-    have_command_ = false;
-    new_command_ = false;
-    ticks_without_ = 0;
-    bump(counters_.hellos);
+    if (session_ == SessionState::kLive) {
+      if (from_client && f.hello.nonce == client_nonce_) {  // the client again: its ack was lost
+        bump(counters_.hellos);
+        send_ack(f.sequence);
+        return;
+      }
+      bump(counters_.hello_refused);  // another sender, or the client's socket with another nonce
+      bump(counters_.rejected);
+      return;
+    }
+    open_session(from, from_len, f.hello.nonce);  // none yet, or the last one timed out (and the box vented)
     send_ack(f.sequence);
     return;
   }
-  if (f.type != FrameType::kCommand || !has_client_ || std::memcmp(client_addr_.data(), &src, sizeof src) != 0) {
+  if (f.type != FrameType::kCommand) {
+    bump(counters_.rejected);
+    return;
+  }
+  if (!from_client || f.session != session_id_) {
+    bump(counters_.foreign_rejected);
+    bump(counters_.rejected);
+    return;
+  }
+  if (session_ == SessionState::kEnded) {  // never resumed, whatever the sequence number
+    bump(counters_.expired_rejected);
     bump(counters_.rejected);
     return;
   }
@@ -182,17 +211,45 @@ void SimServer::handle(const std::uint8_t* data, std::size_t size, std::size_t r
   have_command_ = true;
 }
 
+void SimServer::open_session(const void* from, unsigned from_len, std::uint64_t nonce) noexcept {
+  // Its commands count from 1; the plant goes on as it is (vented, if a session ended before).
+  std::uint64_t id = random_nonzero_u64();
+  while (id == session_id_) id = random_nonzero_u64();
+  session_id_ = id;
+  client_nonce_ = nonce;
+  std::memcpy(client_addr_.data(), from, from_len);
+  client_len_ = from_len;
+  session_ = SessionState::kLive;
+  applied_seq_ = 0;
+  have_command_ = false;
+  new_command_ = false;
+  ticks_without_ = 0;
+  // Frames made for an earlier session are not the new client's.
+  std::uint64_t gone = 0;
+  for (std::size_t i = 0; i < queued_; ++i) gone += queue_[i].size > 0 ? 1 : 0;
+  queued_ = 0;
+  holding_frame_ = false;
+  if (gone > 0) bump(counters_.discarded, gone);
+  counters_.queued.store(0, std::memory_order_relaxed);
+  bump(counters_.sessions);
+  bump(counters_.hellos);
+}
+
 void SimServer::send_ack(std::uint64_t hello_sequence) noexcept {
   Frame a;
   a.type = FrameType::kAck;
   a.sequence = hello_sequence;
   a.timestamp_ns = protocol_clock_ns();
+  a.session = session_id_;
   a.ack.period_ns = static_cast<std::uint32_t>(std::llround(period_s_ * 1e9));
   a.ack.hold_ticks = options_.hold_ticks;
   a.ack.next_sequence = next_seq_;
+  a.ack.nonce = client_nonce_;
   std::array<std::uint8_t, kMaxFrameSize> buf;
   std::size_t n = 0;
-  if (encode_frame(a, buf, &n) != FrameStatus::kOk || !send_bytes(buf.data(), n)) bump(counters_.send_failures);
+  if (encode_frame(a, buf, &n, key_) != FrameStatus::kOk || !send_bytes(buf.data(), n)) {
+    bump(counters_.send_failures);
+  }
 }
 
 bool SimServer::send_bytes(const std::uint8_t* data, std::size_t size) noexcept {
@@ -213,12 +270,12 @@ bool SimServer::receive_for(double timeout_s) noexcept {
 bool SimServer::wait_for_client(double timeout_s) {
   if (fd_ < 0) return false;
   const double t_end = static_cast<double>(now_ns()) * 1e-9 + timeout_s;  // inf stays inf
-  while (!has_client_ && !stop_.load(std::memory_order_relaxed)) {
+  while (!has_client() && !stop_.load(std::memory_order_relaxed)) {
     const double left = t_end - static_cast<double>(now_ns()) * 1e-9;
     if (!(left > 0.0)) break;
     receive_for(std::min(left, 0.05));
   }
-  return has_client_;
+  return has_client();
 }
 
 // ---- one tick ---------------------------------------------------------------------------------------------------
@@ -234,7 +291,14 @@ void SimServer::tick(int plant_periods) noexcept {
   }
   std::uint32_t flags = 0;
   ValveCommand cmd = vent_command();
-  if (!have_command_ || ticks_without_ > options_.hold_ticks) {
+  if (session_ == SessionState::kLive && ticks_without_ > options_.hold_ticks) {
+    // The session times out: the box vents this tick, and takes no more of its commands.
+    session_ = SessionState::kEnded;
+    bump(counters_.session_timeouts);
+  }
+  if (session_ != SessionState::kLive) {
+    flags |= kBoxVented | (session_ == SessionState::kEnded ? kBoxSessionEnded : 0u);
+  } else if (!have_command_) {
     flags |= kBoxVented;
   } else {
     cmd = newest_cmd_;
@@ -260,6 +324,7 @@ void SimServer::tick(int plant_periods) noexcept {
   }
   f.sequence = next_seq_++;
   f.timestamp_ns = protocol_clock_ns();
+  f.session = session_id_;
   f.measurement.command_echo = applied_seq_;
   f.measurement.box_flags = flags;
   counters_.last_command_seq.store(applied_seq_, std::memory_order_relaxed);
@@ -279,11 +344,11 @@ void SimServer::tick(int plant_periods) noexcept {
       ++p.due_tick;
       holding_frame_ = true;
     }
-    if (encode_frame(f, p.bytes, &p.size) == FrameStatus::kOk) {
+    if (encode_frame(f, p.bytes, &p.size, key_) == FrameStatus::kOk) {
       if (p.due_tick > tick_) bump(counters_.delayed);
       ++queued_;
     } else {
-      bump(counters_.send_failures);  // a sample time that is not finite: nothing to send
+      bump(counters_.send_failures);  // a sample time that is not finite, or no session yet: nothing to send
       if (p.held) holding_frame_ = false;
     }
   } else {
@@ -302,7 +367,7 @@ void SimServer::send_due() noexcept {
     for (std::size_t i = 0; i < queued_; ++i) {
       Pending& p = queue_[i];
       if (p.size == 0 || p.due_tick > tick_ || p.held != (pass == 1)) continue;
-      if (has_client_ && send_bytes(p.bytes.data(), p.size)) {
+      if (session_ != SessionState::kNone && send_bytes(p.bytes.data(), p.size)) {
         bump(counters_.frames_sent);
         if (p.sequence < max_sent) bump(counters_.reordered);
         max_sent = std::max(max_sent, p.sequence);

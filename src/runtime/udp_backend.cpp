@@ -72,14 +72,33 @@ UdpEndpoint parse_udp_endpoint(const std::string& spec) {
   return e;
 }
 
+UdpBackendSpec parse_udp_backend_spec(const std::string& spec) {
+  UdpBackendSpec s;
+  const auto q = spec.find('?');
+  s.endpoint = parse_udp_endpoint(spec.substr(0, q));
+  if (q == std::string::npos) return s;
+  const std::string option = spec.substr(q + 1);
+  const std::string key = "key=";
+  if (option.rfind(key, 0) != 0 || option.size() == key.size()) {
+    throw std::invalid_argument("backend '" + spec + "': '" + option +
+                                "' is not an option of the udp backend (accepted: ?key=FILE)");
+  }
+  s.key_file = option.substr(key.size());
+  return s;
+}
+
 std::unique_ptr<UdpBackend> make_udp_backend(const std::string& spec, double period_s) {
+  const UdpBackendSpec s = parse_udp_backend_spec(spec);
   UdpBackendOptions o;
-  o.endpoint = parse_udp_endpoint(spec);
+  o.endpoint = s.endpoint;
   o.period_s = period_s;
+  if (!s.key_file.empty()) o.key = std::make_shared<const LinkKey>(load_link_key(s.key_file));
   return std::make_unique<UdpBackend>(o);
 }
 
-UdpBackend::UdpBackend(const UdpBackendOptions& options) : options_(options), sample_age_(1e-6, 0.02) {
+UdpBackend::UdpBackend(const UdpBackendOptions& options)
+    : options_(options), sample_age_(1e-6, 0.02), key_(options.key.get()) {
+  init_link_crypto();
   if (!(options_.period_s > 0.0 && options_.period_s <= 1.0)) {
     throw std::invalid_argument("udp backend: control period " + std::to_string(options_.period_s) +
                                 " s outside (0, 1] s");
@@ -115,6 +134,9 @@ bool UdpBackend::on_configure(std::string* error) {
   first_sample_ = true;
   t0_s_ = 0.0;
   command_seq_ = 0;
+  session_id_ = 0;
+  session_ended_ = false;
+  nonce_ = random_nonzero_u64();
   tracker_.reset();
 
   fd_ = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
@@ -137,6 +159,7 @@ bool UdpBackend::on_configure(std::string* error) {
   std::int64_t next_hello = now_ns();
   bool refused = false;
   bool acked = false;
+  std::array<std::uint64_t, kFrameStatusCount> refused_by{};  // what came back that was not an ack, by status
   std::array<std::uint8_t, kRxBuffer> buf{};
   while (!acked && now_ns() < deadline) {
     if (now_ns() >= next_hello) {
@@ -145,8 +168,9 @@ bool UdpBackend::on_configure(std::string* error) {
       h.sequence = ++hello_seq_;
       h.timestamp_ns = protocol_clock_ns();
       h.hello.period_ns = period_ns;
+      h.hello.nonce = nonce_;
       std::size_t n = 0;
-      encode_frame(h, buf, &n);
+      encode_frame(h, buf, &n, key_);
       if (::send(fd_, buf.data(), n, MSG_NOSIGNAL) < 0 && errno == ECONNREFUSED) refused = true;
       next_hello += interval;
     }
@@ -162,19 +186,39 @@ bool UdpBackend::on_configure(std::string* error) {
       }
       Frame f;
       const auto size = static_cast<std::size_t>(r);
-      if (size > buf.size() || decode_frame(std::span<const std::uint8_t>(buf.data(), size), &f) != FrameStatus::kOk) {
+      const FrameStatus st = size > buf.size() ? FrameStatus::kTooLong
+                                               : decode_frame(std::span<const std::uint8_t>(buf.data(), size), &f, key_);
+      if (st != FrameStatus::kOk) {
+        ++refused_by[static_cast<std::size_t>(st)];
         continue;
       }
-      if (f.type == FrameType::kAck && f.sequence <= hello_seq_) {
+      // Only the answer to this configure()'s hellos: an ack of an earlier one (replayed, or late) is not.
+      if (f.type == FrameType::kAck && f.sequence <= hello_seq_ && f.ack.nonce == nonce_) {
         box_ = f.ack;
+        session_id_ = f.session;
         acked = true;
       }
     }
   }
   if (!acked) {
+    const auto saw = [&](FrameStatus s) { return refused_by[static_cast<std::size_t>(s)] > 0; };
+    std::string why;
+    if (refused) {
+      why = " (nothing listens on that port; is `softankle serve-sim` running?)";
+    } else if (saw(FrameStatus::kUnexpectedMac)) {
+      why = " (the box's frames carry a MAC: give the link's key, ?key=FILE or --key FILE)";
+    } else if (saw(FrameStatus::kNoMac)) {
+      why = " (the box's frames carry no MAC: it has no key, this end has one)";
+    } else if (saw(FrameStatus::kBadMac)) {
+      why = " (the box's frames fail authentication: the two ends have different keys)";
+    } else if (saw(FrameStatus::kBadVersion)) {
+      why = " (the box speaks another protocol version than " + std::to_string(kProtocolVersion) + ")";
+    } else {
+      why = " (a box that requires a key does not answer a hello without a valid MAC; one with a live session "
+            "answers no other client until that session has timed out)";
+    }
     *error = "udp backend: no answer from the I/O box at " + address_ + " within " +
-             std::to_string(options_.connect_timeout_s) + " s" +
-             (refused ? " (nothing listens on that port; is `softankle serve-sim` running?)" : "");
+             std::to_string(options_.connect_timeout_s) + " s" + why;
     close_socket();
     return false;
   }
@@ -199,6 +243,12 @@ bool UdpBackend::on_activate(std::string* error) {
 }
 
 bool UdpBackend::on_acknowledge(std::string* error) {
+  if (session_ended_) {
+    *error = "udp backend: the I/O box at " + address_ + " ended the session (no command reached it for " +
+             std::to_string(box_.hold_ticks) + " periods) and vented; it takes no more commands in it (configure "
+             "again for a new session)";
+    return false;
+  }
   if (health().lost_cycles > 0) {
     *error = "udp backend: no fresh measurement from the I/O box at " + address_ + " in the last period";
     return false;
@@ -212,10 +262,14 @@ void UdpBackend::handle(const std::uint8_t* data, std::size_t size, std::size_t 
   ++link_.datagrams;
   Frame f;
   const FrameStatus st = real_size > size ? FrameStatus::kTooLong
-                                          : decode_frame(std::span<const std::uint8_t>(data, size), &f);
+                                          : decode_frame(std::span<const std::uint8_t>(data, size), &f, key_);
   if (st != FrameStatus::kOk) {
     ++link_.rejected;
     ++link_.rejected_by_status[static_cast<std::size_t>(st)];
+    return;
+  }
+  if (f.session != session_id_) {  // an earlier session's, or not from the box
+    ++link_.foreign_session;
     return;
   }
   switch (f.type) {
@@ -279,6 +333,11 @@ bool UdpBackend::on_read(Measurements* out) noexcept {
     return false;
   }
   pending_fresh_ = false;
+  if ((pending_.box_flags & kBoxSessionEnded) != 0) {  // the box vented and takes no more commands of this session
+    session_ended_ = true;
+    ++link_.session_ended;
+    return false;
+  }
   const std::uint64_t echo = pending_.command_echo;
   const std::uint64_t age = echo > 0 && echo <= command_seq_ ? command_seq_ - echo : 0;
   link_.last_age_cycles = static_cast<std::uint32_t>(std::min<std::uint64_t>(age, UINT32_MAX));
@@ -306,11 +365,12 @@ bool UdpBackend::on_write(const ValveCommand& cmd) noexcept {
   f.type = FrameType::kCommand;
   f.sequence = command_seq_ + 1;
   f.timestamp_ns = protocol_clock_ns();
+  f.session = session_id_;
   f.command.vent = cmd.vent || !cmd.voltage_v.allFinite();
   f.command.voltage_v = f.command.vent ? Vec3::Zero() : cmd.voltage_v;
   std::array<std::uint8_t, kMaxFrameSize> buf;
   std::size_t n = 0;
-  if (encode_frame(f, buf, &n) != FrameStatus::kOk ||
+  if (encode_frame(f, buf, &n, key_) != FrameStatus::kOk ||
       ::send(fd_, buf.data(), n, MSG_DONTWAIT | MSG_NOSIGNAL) != static_cast<ssize_t>(n)) {
     ++link_.send_failures;
     return false;

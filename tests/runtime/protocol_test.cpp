@@ -1,5 +1,6 @@
 // The frame protocol (src/runtime/protocol.cpp, docs/protocol.md): the CRC against its check value and a bitwise
-// reference, the byte layout, round trips of every type, every malformed case with its status, a fuzz loop of random
+// reference, the byte layout, round trips of every type, every malformed case with its status, the tag (HMAC-SHA256
+// against a value computed by another implementation, forged, missing and unexpected tags), a fuzz loop of random
 // and mutated datagrams that never accepts a frame whose CRC is wrong, no allocation, and the sequence accounting.
 #include <gtest/gtest.h>
 
@@ -66,6 +67,7 @@ Frame sample_measurement(std::uint64_t seq = 42) {
   m.force_n = Vec3(1.5, -2.5, 30.25);
   m.torque_nm = Vec3(-0.125, 0.5, 0.0625);
   m.supply_pa = 6.0e5;
+  f.session = 0x5E55'10Dull;
   f.measurement.command_echo = 41;
   f.measurement.box_flags = kBoxHolding;
   return f;
@@ -76,6 +78,7 @@ Frame sample_command(std::uint64_t seq = 7) {
   f.type = FrameType::kCommand;
   f.sequence = seq;
   f.timestamp_ns = 99;
+  f.session = 0x5E55'10Dull;
   f.command.voltage_v = Vec3(1.5, 2.25, -0.0);
   f.command.vent = false;
   return f;
@@ -87,6 +90,7 @@ Frame sample_hello() {
   f.sequence = 1;
   f.timestamp_ns = 5;
   f.hello.period_ns = 1'000'000;
+  f.hello.nonce = 0xA1B2C3D4E5F60718ull;
   return f;
 }
 
@@ -98,20 +102,29 @@ Frame sample_ack() {
   f.ack.period_ns = 1'000'000;
   f.ack.hold_ticks = 20;
   f.ack.next_sequence = 1001;
+  f.ack.nonce = 0xA1B2C3D4E5F60718ull;
+  f.session = 0x5E55'10Dull;
   return f;
 }
 
-Bytes encode(const Frame& f) {
+/// The key 00 01 02 ... 1F.
+LinkKey counting_key(std::uint8_t offset = 0) {
+  std::array<std::uint8_t, LinkKey::kKeySize> k{};
+  for (std::size_t i = 0; i < k.size(); ++i) k[i] = static_cast<std::uint8_t>(i + offset);
+  return LinkKey(k);
+}
+
+Bytes encode(const Frame& f, const LinkKey* key = nullptr) {
   Bytes b(kMaxFrameSize + 16);
   std::size_t n = 0;
-  EXPECT_EQ(encode_frame(f, b, &n), FrameStatus::kOk);
+  EXPECT_EQ(encode_frame(f, b, &n, key), FrameStatus::kOk);
   b.resize(n);
   return b;
 }
 
-FrameStatus decode(const Bytes& b, Frame* out = nullptr) {
+FrameStatus decode(const Bytes& b, Frame* out = nullptr, const LinkKey* key = nullptr) {
   Frame tmp;
-  return decode_frame(b, out != nullptr ? out : &tmp);
+  return decode_frame(b, out != nullptr ? out : &tmp, key);
 }
 
 TEST(ProtocolCrc, CheckValueAndBitwiseReference) {
@@ -132,27 +145,108 @@ TEST(ProtocolCrc, CheckValueAndBitwiseReference) {
 }
 
 TEST(ProtocolLayout, SizesAndTheBytesOfACommandFrame) {
-  EXPECT_EQ(frame_size(FrameType::kHello), 36u);
-  EXPECT_EQ(frame_size(FrameType::kAck), 44u);
-  EXPECT_EQ(frame_size(FrameType::kCommand), 60u);
-  EXPECT_EQ(frame_size(FrameType::kMeasurement), 172u);
-  EXPECT_EQ(kMaxFrameSize, 172u);
+  EXPECT_EQ(kProtocolVersion, 2u);
+  EXPECT_EQ(frame_size(FrameType::kHello), 84u);
+  EXPECT_EQ(frame_size(FrameType::kAck), 92u);
+  EXPECT_EQ(frame_size(FrameType::kCommand), 100u);
+  EXPECT_EQ(frame_size(FrameType::kMeasurement), 212u);
+  EXPECT_EQ(kMaxFrameSize, 212u);
   EXPECT_EQ(frame_size(static_cast<FrameType>(0)), 0u);
 
   Frame f = sample_command(0x0102030405060708ull);
   f.timestamp_ns = 0x1112131415161718ull;
+  f.session = 0x2122232425262728ull;
   f.command.vent = true;
   const Bytes b = encode(f);
-  ASSERT_EQ(b.size(), 60u);
-  const Bytes head{'S', 'A', 'N', 'K', 1, 3, 32, 0, 8, 7, 6, 5, 4, 3, 2, 1, 0x18, 0x17, 0x16, 0x15, 0x14, 0x13, 0x12, 0x11};
-  EXPECT_EQ(Bytes(b.begin(), b.begin() + 24), head);
+  ASSERT_EQ(b.size(), 100u);
+  const Bytes head{'S',  'A',  'N',  'K',  2,    3,    32,   0,    8,    7,    6,    5,    4,    3,    2,    1,
+                   0x18, 0x17, 0x16, 0x15, 0x14, 0x13, 0x12, 0x11, 0x28, 0x27, 0x26, 0x25, 0x24, 0x23, 0x22, 0x21};
+  EXPECT_EQ(Bytes(b.begin(), b.begin() + 32), head);
   // 1.5 = 0x3FF8000000000000, little-endian; 2.25 = 0x4002000000000000; -0.0 keeps its sign bit.
-  EXPECT_EQ(Bytes(b.begin() + 24, b.begin() + 32), (Bytes{0, 0, 0, 0, 0, 0, 0xF8, 0x3F}));
-  EXPECT_EQ(Bytes(b.begin() + 32, b.begin() + 40), (Bytes{0, 0, 0, 0, 0, 0, 0x02, 0x40}));
-  EXPECT_EQ(Bytes(b.begin() + 40, b.begin() + 48), (Bytes{0, 0, 0, 0, 0, 0, 0, 0x80}));
-  EXPECT_EQ(b[48], 1u) << "vent flag";
-  for (std::size_t i = 49; i < 56; ++i) EXPECT_EQ(b[i], 0u) << "reserved byte " << i;
-  EXPECT_EQ(le32(b.data() + 56), crc32_bitwise(b.data(), 56));
+  EXPECT_EQ(Bytes(b.begin() + 32, b.begin() + 40), (Bytes{0, 0, 0, 0, 0, 0, 0xF8, 0x3F}));
+  EXPECT_EQ(Bytes(b.begin() + 40, b.begin() + 48), (Bytes{0, 0, 0, 0, 0, 0, 0x02, 0x40}));
+  EXPECT_EQ(Bytes(b.begin() + 48, b.begin() + 56), (Bytes{0, 0, 0, 0, 0, 0, 0, 0x80}));
+  EXPECT_EQ(b[56], 1u) << "vent flag";
+  for (std::size_t i = 57; i < 64; ++i) EXPECT_EQ(b[i], 0u) << "reserved byte " << i;
+  for (std::size_t i = 64; i < 96; ++i) EXPECT_EQ(b[i], 0u) << "no key: a zero tag, byte " << i;
+  EXPECT_EQ(le32(b.data() + 96), crc32_bitwise(b.data(), 96));
+
+  // hello: period, reserved, nonce; ack: period, hold, next sequence, nonce
+  const Bytes h = encode(sample_hello());
+  ASSERT_EQ(h.size(), 84u);
+  EXPECT_EQ(Bytes(h.begin() + 24, h.begin() + 32), Bytes(8, 0)) << "a hello has no session";
+  EXPECT_EQ(Bytes(h.begin() + 40, h.begin() + 48), (Bytes{0x18, 0x07, 0xF6, 0xE5, 0xD4, 0xC3, 0xB2, 0xA1}));
+  const Bytes a = encode(sample_ack());
+  ASSERT_EQ(a.size(), 92u);
+  EXPECT_EQ(Bytes(a.begin() + 48, a.begin() + 56), (Bytes{0x18, 0x07, 0xF6, 0xE5, 0xD4, 0xC3, 0xB2, 0xA1}));
+}
+
+TEST(ProtocolTag, IsTheHmacSha256OfHeaderAndPayload) {
+  // Against Python's hmac module (an implementation independent of libsodium):
+  //   hmac.new(bytes(range(32)), bytes(range(200)), hashlib.sha256).hexdigest()
+  const LinkKey key = counting_key();
+  Bytes msg(200);
+  for (std::size_t i = 0; i < msg.size(); ++i) msg[i] = static_cast<std::uint8_t>(i);
+  LinkKey::Tag t{};
+  key.tag(msg, &t);
+  const Bytes expected{0xc4, 0xd7, 0x83, 0x16, 0xaa, 0x3d, 0xe9, 0xce, 0x6b, 0xd0, 0xb2, 0xe6, 0x1c, 0x4f, 0x4d, 0xd6,
+                       0xbd, 0xf0, 0xec, 0x95, 0xaa, 0xb8, 0x4a, 0xb8, 0x7f, 0xc2, 0xa1, 0x19, 0x03, 0x99, 0x1a, 0xd3};
+  EXPECT_EQ(Bytes(t.begin(), t.end()), expected);
+  key.tag(msg, &t);
+  EXPECT_EQ(Bytes(t.begin(), t.end()), expected) << "the keyed state is not consumed by a tag";
+  EXPECT_TRUE(key.verify(msg, std::span<const std::uint8_t, 32>(expected.data(), 32)));
+  Bytes other = expected;
+  other[31] ^= 1;
+  EXPECT_FALSE(key.verify(msg, std::span<const std::uint8_t, 32>(other.data(), 32)));
+
+  // In a frame: the tag is the HMAC of bytes 0 .. 32+N-1, the CRC covers the tag.
+  for (const Frame& f : {sample_hello(), sample_ack(), sample_command(), sample_measurement()}) {
+    const Bytes b = encode(f, &key);
+    const std::size_t n = payload_size(f.type);
+    key.tag(std::span<const std::uint8_t>(b.data(), 32 + n), &t);
+    EXPECT_EQ(Bytes(b.begin() + static_cast<long>(32 + n), b.begin() + static_cast<long>(64 + n)),
+              Bytes(t.begin(), t.end()))
+        << to_string(f.type);
+    EXPECT_EQ(le32(b.data() + 64 + n), crc32_bitwise(b.data(), 64 + n));
+    Frame out;
+    EXPECT_EQ(decode(b, &out, &key), FrameStatus::kOk) << to_string(f.type);
+    EXPECT_EQ(encode(out, &key), b) << "decode then encode gives the same bytes";
+  }
+}
+
+TEST(ProtocolTag, ForgedMissingAndUnexpectedTagsAreRefused) {
+  const LinkKey key = counting_key();
+  const LinkKey other = counting_key(1);
+  for (const Frame& f : {sample_hello(), sample_ack(), sample_command(), sample_measurement()}) {
+    SCOPED_TRACE(to_string(f.type));
+    const Bytes signed_frame = encode(f, &key);
+    const Bytes plain = encode(f);
+    EXPECT_EQ(decode(plain, nullptr, &key), FrameStatus::kNoMac) << "a keyed receiver refuses an untagged frame";
+    EXPECT_EQ(decode(signed_frame), FrameStatus::kUnexpectedMac) << "a keyless receiver refuses a tagged frame";
+    EXPECT_EQ(decode(signed_frame, nullptr, &other), FrameStatus::kBadMac) << "another key";
+    // Any bit of the header or payload changed (the CRC made right again, as a forger would): bad-mac, before any
+    // field check.
+    const std::size_t covered = 32 + payload_size(f.type);
+    for (std::size_t i = 8; i < covered; ++i) {
+      Bytes b = signed_frame;
+      b[i] ^= static_cast<std::uint8_t>(1u << (i % 8));
+      fix_crc(&b);
+      ASSERT_EQ(decode(b, nullptr, &key), FrameStatus::kBadMac) << "byte " << i;
+    }
+    // Any bit of the tag changed.
+    for (std::size_t i = covered; i < covered + 32; ++i) {
+      Bytes b = signed_frame;
+      b[i] ^= 0x80;
+      fix_crc(&b);
+      ASSERT_EQ(decode(b, nullptr, &key), FrameStatus::kBadMac) << "tag byte " << i;
+    }
+  }
+  Frame out = sample_ack();
+  Bytes forged = encode(sample_command(), &key);
+  forged[40] ^= 1;
+  fix_crc(&forged);
+  ASSERT_EQ(decode(forged, &out, &key), FrameStatus::kBadMac);
+  EXPECT_EQ(out.type, FrameType::kAck) << "nothing of a refused frame is used";
 }
 
 TEST(ProtocolRoundTrip, EveryTypeComesBackFieldForField) {
@@ -234,7 +328,7 @@ TEST(ProtocolDecode, EveryMalformedCaseHasItsStatus) {
       b[i] ^= 0x20;
       EXPECT_EQ(decode(b), FrameStatus::kBadMagic) << i;
     }
-    for (const int v : {0, 2, 255}) {
+    for (const int v : {0, 1, 3, 255}) {  // 1: the version before the session id and the tag
       Bytes b = good;
       b[4] = static_cast<std::uint8_t>(v);
       EXPECT_EQ(decode(b), FrameStatus::kBadVersion) << v;
@@ -264,6 +358,15 @@ TEST(ProtocolDecode, EveryMalformedCaseHasItsStatus) {
     std::fill(b.begin() + 8, b.begin() + 16, 0);
     fix_crc(&b);
     EXPECT_EQ(decode(b), FrameStatus::kBadField);
+    // a hello has no session id, every other frame has one
+    Bytes s = good;
+    if (f.type == FrameType::kHello) {
+      s[24] = 1;
+    } else {
+      std::fill(s.begin() + 24, s.begin() + 32, 0);
+    }
+    fix_crc(&s);
+    EXPECT_EQ(decode(s), FrameStatus::kBadField) << "session";
   }
 }
 
@@ -279,32 +382,39 @@ TEST(ProtocolDecode, PayloadChecksBehindTheCrc) {
                            -std::numeric_limits<double>::infinity()}) {
     for (std::size_t i = 0; i < 3; ++i) {
       Bytes b = encode(sample_command());
-      put_f64(&b, 24 + 8 * i, bad);
+      put_f64(&b, 32 + 8 * i, bad);
       fix_crc(&b);
       EXPECT_EQ(decode(b), FrameStatus::kNonFinite) << "muscle " << i;
     }
   }
-  EXPECT_EQ(decode(patched(sample_command(), 48, 2)), FrameStatus::kBadField);
-  for (std::size_t i = 49; i < 56; ++i) EXPECT_EQ(decode(patched(sample_command(), i, 1)), FrameStatus::kBadField);
+  EXPECT_EQ(decode(patched(sample_command(), 56, 2)), FrameStatus::kBadField);
+  for (std::size_t i = 57; i < 64; ++i) EXPECT_EQ(decode(patched(sample_command(), i, 1)), FrameStatus::kBadField);
   // measurement: the sample time must be finite; flags outside the mask and the reserved word are refused
   {
     Bytes b = encode(sample_measurement());
-    put_f64(&b, 24, std::numeric_limits<double>::quiet_NaN());
+    put_f64(&b, 32, std::numeric_limits<double>::quiet_NaN());
     fix_crc(&b);
     EXPECT_EQ(decode(b), FrameStatus::kNonFinite);
   }
-  EXPECT_EQ(decode(patched(sample_measurement(), 24 + 136, 4)), FrameStatus::kBadField);
-  EXPECT_EQ(decode(patched(sample_measurement(), 24 + 139, 0x80)), FrameStatus::kBadField);
-  EXPECT_EQ(decode(patched(sample_measurement(), 24 + 140, 1)), FrameStatus::kBadField);
+  EXPECT_EQ(decode(patched(sample_measurement(), 32 + 136, 8)), FrameStatus::kBadField);
+  EXPECT_EQ(decode(patched(sample_measurement(), 32 + 139, 0x80)), FrameStatus::kBadField);
+  EXPECT_EQ(decode(patched(sample_measurement(), 32 + 140, 1)), FrameStatus::kBadField);
+  {
+    Frame e = sample_measurement();
+    e.measurement.box_flags = kBoxVented | kBoxSessionEnded;
+    Frame out;
+    ASSERT_EQ(decode(encode(e), &out), FrameStatus::kOk) << "bit 2: the session ended";
+    EXPECT_EQ(out.measurement.box_flags, kBoxVented | kBoxSessionEnded);
+  }
   // hello: reserved word; ack: period 0, next sequence 0
-  EXPECT_EQ(decode(patched(sample_hello(), 24 + 4, 1)), FrameStatus::kBadField);
+  EXPECT_EQ(decode(patched(sample_hello(), 32 + 4, 1)), FrameStatus::kBadField);
   {
     Frame a = sample_ack();
     a.ack.period_ns = 0x100;
-    EXPECT_EQ(decode(patched(a, 24 + 1, 0)), FrameStatus::kBadField) << "period 0";
+    EXPECT_EQ(decode(patched(a, 32 + 1, 0)), FrameStatus::kBadField) << "period 0";
     Frame z = sample_ack();
     z.ack.next_sequence = 0x100;
-    EXPECT_EQ(decode(patched(z, 24 + 9, 0)), FrameStatus::kBadField) << "next sequence 0";
+    EXPECT_EQ(decode(patched(z, 32 + 9, 0)), FrameStatus::kBadField) << "next sequence 0";
   }
 }
 
@@ -316,7 +426,7 @@ TEST(ProtocolDecode, AFailedDecodeLeavesTheOutputAlone) {
   EXPECT_EQ(out.type, FrameType::kAck);
   EXPECT_EQ(out.ack.next_sequence, 1001u);
   Bytes c = encode(sample_command());
-  put_f64(&c, 24, std::numeric_limits<double>::quiet_NaN());
+  put_f64(&c, 32, std::numeric_limits<double>::quiet_NaN());
   fix_crc(&c);
   ASSERT_EQ(decode(c, &out), FrameStatus::kNonFinite);
   EXPECT_EQ(out.type, FrameType::kAck);
@@ -325,14 +435,20 @@ TEST(ProtocolDecode, AFailedDecodeLeavesTheOutputAlone) {
 TEST(ProtocolEncode, RefusesWhatMayNotBeSent) {
   std::array<std::uint8_t, kMaxFrameSize> buf{};
   std::size_t n = 99;
-  for (std::size_t cap = 0; cap < 60; ++cap) {
+  for (std::size_t cap = 0; cap < 100; ++cap) {
     n = 99;
     EXPECT_EQ(encode_frame(sample_command(), std::span<std::uint8_t>(buf.data(), cap), &n),
               FrameStatus::kBufferTooSmall);
     EXPECT_EQ(n, 0u);
   }
-  EXPECT_EQ(encode_frame(sample_command(), std::span<std::uint8_t>(buf.data(), 60), &n), FrameStatus::kOk);
-  EXPECT_EQ(n, 60u);
+  EXPECT_EQ(encode_frame(sample_command(), std::span<std::uint8_t>(buf.data(), 100), &n), FrameStatus::kOk);
+  EXPECT_EQ(n, 100u);
+  Frame no_session = sample_command();
+  no_session.session = 0;
+  EXPECT_EQ(encode_frame(no_session, buf, &n), FrameStatus::kBadField);
+  Frame hello_session = sample_hello();
+  hello_session.session = 3;
+  EXPECT_EQ(encode_frame(hello_session, buf, &n), FrameStatus::kBadField);
   Frame nan = sample_command();
   nan.command.voltage_v[1] = std::numeric_limits<double>::quiet_NaN();
   EXPECT_EQ(encode_frame(nan, buf, &n), FrameStatus::kNonFinite);
@@ -368,7 +484,7 @@ TEST(ProtocolFuzz, RandomAndMutatedDatagramsNeverPassWithAWrongCrc) {
     bool changed = true;
     const std::uint64_t kind = rng.next_u64() % 8;
     if (kind < 2) {
-      b.resize(static_cast<std::size_t>(rng.next_u64() % 260));
+      b.resize(static_cast<std::size_t>(rng.next_u64() % 300));
       for (auto& x : b) x = static_cast<std::uint8_t>(rng.next_u64());
       if (kind == 1 && b.size() >= 8) {  // a plausible header start
         std::memcpy(b.data(), kFrameMagic.data(), 4);
@@ -425,15 +541,20 @@ TEST(ProtocolCodec, EncodeAndDecodeAllocateNothing) {
   std::size_t n = 0;
   Frame out;
   const Frame frames[] = {sample_hello(), sample_ack(), sample_command(), sample_measurement()};
+  const LinkKey key = counting_key();
   test::AllocationScope scope;
+  int ok = 0;
   for (int k = 0; k < 100; ++k) {
     for (const Frame& f : frames) {
       encode_frame(f, buf, &n);
-      decode_frame(std::span<const std::uint8_t>(buf.data(), n), &out);
+      ok += decode_frame(std::span<const std::uint8_t>(buf.data(), n), &out) == FrameStatus::kOk ? 1 : 0;
       decode_frame(std::span<const std::uint8_t>(buf.data(), n - 1), &out);
+      encode_frame(f, buf, &n, &key);
+      ok += decode_frame(std::span<const std::uint8_t>(buf.data(), n), &out, &key) == FrameStatus::kOk ? 1 : 0;
     }
   }
   EXPECT_EQ(scope.count(), 0u);
+  EXPECT_EQ(ok, 800);
 }
 
 TEST(ProtocolNames, EveryStatusAndTypeHasItsOwnName) {

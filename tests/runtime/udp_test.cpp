@@ -218,6 +218,7 @@ TEST(UdpLockstep, DelayShowsAsTheAgeOfTheSamples) {
 TEST(UdpLockstep, SamplesOlderThanTheStaleAgeCountAsLostCycles) {
   SimServerOptions so;
   so.impairment.delay_ticks = 25;  // beyond stale_age_cycles = 20
+  so.hold_ticks = 100;             // the session outlives the 26 ticks before the first command
   Lockstep L(setup_at(kSlowPeriod), so);
   ASSERT_TRUE(L.start(so.impairment.delay_ticks + 1));
   Measurements m;
@@ -252,7 +253,14 @@ TEST(UdpLockstep, TheBoxHoldsTheLastCommandThenVents) {
   const Vec3 p_vented = L.server->robot().plant().state().x.pressure_pa;
   EXPECT_LT(p_vented.maxCoeff(), 0.5 * p_driven.minCoeff()) << "the muscles exhaust";
   EXPECT_GE(L.client->link().box_holding, 9u) << "the client sees the box's flags";
-  EXPECT_GE(L.client->link().box_vented, 25u);
+  // The tick that vented ended the session: the client sees it, and takes no sample of it as fresh.
+  EXPECT_EQ(after.session_timeouts, 1u);
+  EXPECT_FALSE(L.server->session_live());
+  EXPECT_GE(L.client->link().session_ended, 25u);
+  EXPECT_FALSE(L.client->comm_ok());
+  L.client->fault("comm-watchdog");
+  EXPECT_FALSE(L.client->acknowledge());
+  EXPECT_NE(std::string(L.client->error()).find("ended the session"), std::string::npos) << L.client->error();
 }
 
 TEST(UdpLockstep, AcknowledgeIsRefusedWhileTheBoxIsSilent) {
@@ -329,10 +337,13 @@ std::vector<std::uint8_t> encoded(const Frame& f) {
   return b;
 }
 
-Frame measurement(std::uint64_t seq, double t) {
+constexpr std::uint64_t kHandSession = 0x0123456789ABCDEFull;  // the hand-made box's session id
+
+Frame measurement(std::uint64_t seq, double t, std::uint64_t session = kHandSession) {
   Frame f;
   f.type = FrameType::kMeasurement;
   f.sequence = seq;
+  f.session = session;
   f.timestamp_ns = protocol_clock_ns();
   f.measurement.sample.t_s = t;
   f.measurement.sample.angles_rad = Vec2(0.01 * static_cast<double>(seq), 0.0);
@@ -350,18 +361,27 @@ TEST(UdpBackendClient, SortsWhatAHandMadeBoxSends) {
     ASSERT_EQ(decode_frame(std::span<const std::uint8_t>(buf.data(), n), &hello), FrameStatus::kOk);
     ASSERT_EQ(hello.type, FrameType::kHello);
     EXPECT_EQ(hello.hello.period_ns, 10'000'000u);
+    EXPECT_NE(hello.hello.nonce, 0u);
+    EXPECT_EQ(hello.session, 0u);
     Frame ack;
     ack.type = FrameType::kAck;
     ack.sequence = hello.sequence;
+    ack.session = kHandSession + 1;
     ack.ack.period_ns = 10'000'000;
     ack.ack.hold_ticks = 5;
+    ack.ack.next_sequence = 50;
+    ack.ack.nonce = hello.hello.nonce + 1;  // an ack of another hello (an old one replayed): not taken
+    box.send(encoded(ack), peer);
+    ack.session = kHandSession;
     ack.ack.next_sequence = 100;
+    ack.ack.nonce = hello.hello.nonce;
     box.send(encoded(ack), peer);
   });
   const bool configured = client.configure();
   handshake.join();
   ASSERT_TRUE(configured) << client.error();
   EXPECT_EQ(client.box().next_sequence, 100u);
+  EXPECT_EQ(client.session_id(), kHandSession) << "the ack that echoes this hello's nonce";
   // The configure vent reached the box as a command frame.
   {
     std::array<std::uint8_t, 256> buf{};
@@ -372,6 +392,7 @@ TEST(UdpBackendClient, SortsWhatAHandMadeBoxSends) {
     EXPECT_EQ(c.type, FrameType::kCommand);
     EXPECT_TRUE(c.command.vent);
     EXPECT_EQ(c.sequence, 1u);
+    EXPECT_EQ(c.session, kHandSession);
   }
   box.send(encoded(measurement(100, 0.0)), peer);
   ASSERT_TRUE(client.activate()) << client.error();
@@ -381,10 +402,11 @@ TEST(UdpBackendClient, SortsWhatAHandMadeBoxSends) {
   std::vector<std::uint8_t> cut = encoded(measurement(105, 0.05));
   cut.resize(cut.size() - 1);
   std::vector<std::uint8_t> huge(600, 0x53);
-  std::vector<std::uint8_t> garbage(60, 0xA5);
+  std::vector<std::uint8_t> garbage(100, 0xA5);
   Frame cmd;
   cmd.type = FrameType::kCommand;
   cmd.sequence = 1;
+  cmd.session = kHandSession;
   box.send(encoded(measurement(99, 0.0)), peer);    // before the session
   box.send(encoded(measurement(100, 0.0)), peer);   // duplicate
   box.send(encoded(measurement(102, 0.02)), peer);  // 101 missing for now
@@ -394,6 +416,7 @@ TEST(UdpBackendClient, SortsWhatAHandMadeBoxSends) {
   box.send(huge, peer);
   box.send(garbage, peer);
   box.send(encoded(cmd), peer);                     // a type the client does not expect
+  box.send(encoded(measurement(110, 0.1, kHandSession + 1)), peer);  // another session's
   box.send(encoded(measurement(103, 0.03)), peer);
 
   Measurements m;
@@ -415,6 +438,7 @@ TEST(UdpBackendClient, SortsWhatAHandMadeBoxSends) {
   EXPECT_EQ(l.rejected_by_status[static_cast<std::size_t>(FrameStatus::kTooLong)], 1u);
   EXPECT_EQ(l.rejected_by_status[static_cast<std::size_t>(FrameStatus::kBadMagic)], 1u);
   EXPECT_EQ(l.unexpected, 1u);
+  EXPECT_EQ(l.foreign_session, 1u);
   EXPECT_FALSE(client.read(&m)) << "nothing new: a stale read after the timeout";
   EXPECT_EQ(m.sequence, 103u) << "the last sample is held";
   box.send(encoded(measurement(106, 0.06)), peer);
@@ -474,11 +498,15 @@ TEST(SimServerBox, TakesOnlyTheNewestCommandOfItsClient) {
   hello.type = FrameType::kHello;
   hello.sequence = 7;
   hello.hello.period_ns = 10'000'000;
+  hello.hello.nonce = 0xC0FFEE;
   client.send(encoded(hello), box);
   ASSERT_TRUE(server.wait_for_client(5.0));
   const Frame ack = receive_frame(client);
   EXPECT_EQ(ack.type, FrameType::kAck);
   EXPECT_EQ(ack.sequence, 7u) << "the ack answers its hello";
+  EXPECT_EQ(ack.ack.nonce, 0xC0FFEEu) << "and echoes its nonce";
+  EXPECT_NE(ack.session, 0u);
+  EXPECT_EQ(ack.session, server.session_id());
   EXPECT_EQ(ack.ack.period_ns, 10'000'000u);
   EXPECT_EQ(ack.ack.hold_ticks, 20u);
   EXPECT_EQ(ack.ack.next_sequence, 1u);
@@ -489,18 +517,20 @@ TEST(SimServerBox, TakesOnlyTheNewestCommandOfItsClient) {
   EXPECT_EQ(first.sequence, 1u);
   EXPECT_EQ(first.measurement.command_echo, 0u);
   EXPECT_EQ(first.measurement.box_flags, static_cast<std::uint32_t>(kBoxVented)) << "vented before any command";
+  EXPECT_EQ(first.session, ack.session);
 
-  const auto command = [](std::uint64_t seq, double v) {
+  const auto command = [&](std::uint64_t seq, double v) {
     Frame c;
     c.type = FrameType::kCommand;
     c.sequence = seq;
+    c.session = ack.session;
     c.command = volts(v, v, v);
     return encoded(c);
   };
   client.send(command(5, 2.0), box);
   client.send(command(3, 2.5), box);    // older than 5: stale
   client.send(command(5, 2.5), box);    // repeated: stale
-  stranger.send(command(9, 3.0), box);  // not the client's
+  stranger.send(command(9, 3.0), box);  // not the client's (though it has the session id)
   client.send(std::vector<std::uint8_t>(60, 0), box);
   server.tick();
   const Frame second = receive_frame(client);
@@ -515,7 +545,10 @@ TEST(SimServerBox, TakesOnlyTheNewestCommandOfItsClient) {
   EXPECT_EQ(st.commands, 1u);
   EXPECT_EQ(st.stale_commands, 2u);
   EXPECT_EQ(st.rejected, 2u);
+  EXPECT_EQ(st.foreign_rejected, 1u) << "the stranger's command";
+  EXPECT_EQ(st.rejected_by_status[static_cast<std::size_t>(FrameStatus::kTooShort)], 1u) << "the 60 zero bytes";
   EXPECT_EQ(st.hellos, 1u);
+  EXPECT_EQ(st.sessions, 1u);
   EXPECT_EQ(st.frames_sent, 3u);
   EXPECT_EQ(st.plant_steps, 2u) << "the first tick samples the robot as it stands";
 }

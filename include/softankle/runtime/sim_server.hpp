@@ -1,14 +1,27 @@
 #pragma once
 // The simulated robot served over UDP as an I/O box would be (`softankle serve-sim`, docs/protocol.md): so that the
-// runtime is tested across a real socket, with injectable loss, delay and reordering.
+// runtime is tested across a real socket, with injectable loss, delay and reordering. It is the reference for a real
+// box: what it does with sessions and senders is what docs/protocol.md requires of one.
 //
-// The box listens on 127.0.0.1:PORT. A hello opens a session (answered with an ack; a new hello replaces the
-// client). From the first hello on, every tick of its clock (the control period, on CLOCK_MONOTONIC with absolute
+// The box listens on 127.0.0.1:PORT. Sessions (docs/protocol.md, "Sessions"):
+//   - A hello, when no session is live, opens one: the box binds it to the sender's address and port and to the
+//     hello's nonce, draws a new random session id, and answers with an ack carrying both. Every later frame of the
+//     session carries the id.
+//   - While a session is live, every datagram from another sender, or with another session id, is refused and
+//     counted (hello_refused, foreign_rejected); the client's own hello again (same address, port and nonce: its ack
+//     was lost) is answered again with the same session; its hello with another nonce is refused too.
+//   - A session ends (times out) on the tick that finds no new command for more than hold_ticks ticks: the box vents
+//     that tick, and from then on takes no command of that session (expired_rejected), however new its sequence
+//     number: a timed-out session is never resumed. The measurements go on to its client, flagged vented and
+//     session-ended. Only then may a hello, from any sender, open a new session.
+//   - With a key (SimServerOptions::key) every frame in and out is tagged with HMAC-SHA256; frames whose tag is
+//     wrong or missing are refused and counted by status (rejected_by_status: bad-mac, no-mac).
+// From the first hello on, every tick of its clock (the control period, on CLOCK_MONOTONIC with absolute
 // deadlines), the box:
-//   1. takes every datagram waiting: hellos are acked, the newest command of the session is kept, older ones and
-//      anything malformed are counted and dropped;
+//   1. takes every datagram waiting: as above; the newest command of the session is kept, older ones are counted
+//      stale and dropped;
 //   2. applies the newest command if one came this tick; otherwise holds the last one for up to hold_ticks ticks,
-//      then vents (and it vents before the first command);
+//      then vents and ends the session (and it vents before the first command);
 //   3. advances the plant one control period with it (the first tick only samples the robot as it stands) — the
 //      simulated robot is the in-process one (SimBackend, simulated clock): same plant, same scenario events;
 //   4. sends the measurement frame, through the impairment: dropped with probability `loss`, sent `delay_ticks`
@@ -26,6 +39,7 @@
 #include <vector>
 
 #include "softankle/core/random.hpp"
+#include "softankle/runtime/link_key.hpp"
 #include "softankle/runtime/protocol.hpp"
 #include "softankle/runtime/sim_backend.hpp"
 #include "softankle/sim/runner.hpp"
@@ -45,9 +59,11 @@ void validate(const LinkImpairment& impairment);
 struct SimServerOptions {
   std::uint16_t port = 0;           ///< 0: any free port (port() tells which)
   LinkImpairment impairment;
-  std::uint32_t hold_ticks = 20;    ///< ticks the last command is held without a new one, then the box vents
+  std::uint32_t hold_ticks = 20;    ///< ticks the last command is held without a new one, then the box vents and
+                                    ///< the session ends
   double duration_s = std::numeric_limits<double>::infinity();  ///< serve() ends this long after the first hello
   int max_catch_up_ticks = 50;      ///< most periods one late tick advances the plant [-]
+  std::shared_ptr<const LinkKey> key;  ///< tag and check every frame with it (none: frames carry a zero tag)
 };
 
 /// Counters of the box (any thread may read them while it serves).
@@ -60,10 +76,17 @@ struct SimServerStats {
   std::uint64_t delayed = 0;          ///< frames sent after their own tick (delay or reordering)
   std::uint64_t reordered = 0;        ///< frames sent after a newer frame
   std::uint64_t send_failures = 0;
-  std::uint64_t hellos = 0;
+  std::uint64_t hellos = 0;           ///< hellos answered (those that opened a session, and a client's repeats)
+  std::uint64_t sessions = 0;         ///< sessions opened
+  std::uint64_t session_timeouts = 0; ///< sessions that ended for want of commands (the box vented)
   std::uint64_t commands = 0;         ///< valid commands of the session received
   std::uint64_t stale_commands = 0;   ///< commands not newer than the one applied (late, reordered, repeated)
-  std::uint64_t rejected = 0;         ///< datagrams that failed decoding, of an unexpected type, or not from the client
+  std::uint64_t rejected = 0;         ///< every datagram refused: the four kinds below and an unexpected type
+  std::array<std::uint64_t, kFrameStatusCount> rejected_by_status{};  ///< refused by decode_frame(), by status
+  std::uint64_t hello_refused = 0;    ///< hellos refused: another session was live (or not from loopback)
+  std::uint64_t foreign_rejected = 0; ///< commands from another sender or of another session than the live one
+  std::uint64_t expired_rejected = 0; ///< commands of a session that had timed out
+  std::uint64_t discarded = 0;        ///< frames of an ended session still queued when a new session opened
   std::uint64_t holding_ticks = 0;    ///< ticks that held an earlier command
   std::uint64_t vented_ticks = 0;     ///< ticks that vented (no command yet, none for hold_ticks, or a vent command)
   std::uint64_t last_command_seq = 0; ///< sequence number of the command applied last
@@ -91,7 +114,12 @@ class SimServer {
   /// Handles datagrams (hellos acked, commands kept) until a client has said hello, or `timeout_s` passed, or
   /// request_stop(). True when there is a client.
   bool wait_for_client(double timeout_s);
-  bool has_client() const noexcept { return has_client_; }
+  /// A session was opened (it may have ended since).
+  bool has_client() const noexcept { return session_ != SessionState::kNone; }
+  /// A session is open and has not timed out.
+  bool session_live() const noexcept { return session_ == SessionState::kLive; }
+  /// The present (or last) session's id; 0 before the first.
+  std::uint64_t session_id() const noexcept { return session_id_; }
   /// Waits up to `timeout_s` for a datagram, then handles every one waiting as tick() would (hellos acked, the
   /// newest command kept for the next tick). True when one came.
   bool receive_for(double timeout_s) noexcept;
@@ -122,14 +150,18 @@ class SimServer {
   };
   struct Counters {
     std::atomic<std::uint64_t> ticks{0}, plant_steps{0}, late_ticks{0}, frames_sent{0}, dropped{0}, delayed{0},
-        reordered{0}, send_failures{0}, hellos{0}, commands{0}, stale_commands{0}, rejected{0}, holding_ticks{0},
+        reordered{0}, send_failures{0}, hellos{0}, sessions{0}, session_timeouts{0}, commands{0}, stale_commands{0},
+        rejected{0}, hello_refused{0}, foreign_rejected{0}, expired_rejected{0}, discarded{0}, holding_ticks{0},
         vented_ticks{0}, last_command_seq{0}, queued{0};
+    std::array<std::atomic<std::uint64_t>, kFrameStatusCount> by_status{};
   };
+  enum class SessionState : std::uint8_t { kNone, kLive, kEnded };
 
   void receive() noexcept;
   void handle(const std::uint8_t* data, std::size_t size, std::size_t real_size, const void* from,
               unsigned from_len) noexcept;
   void send_ack(std::uint64_t hello_sequence) noexcept;
+  void open_session(const void* from, unsigned from_len, std::uint64_t nonce) noexcept;
   void send_due() noexcept;
   bool send_bytes(const std::uint8_t* data, std::size_t size) noexcept;
   static void bump(std::atomic<std::uint64_t>& c, std::uint64_t n = 1) noexcept {
@@ -144,7 +176,9 @@ class SimServer {
   std::atomic<bool> stop_{false};
 
   // session
-  bool has_client_ = false;
+  SessionState session_ = SessionState::kNone;
+  std::uint64_t session_id_ = 0;       // random, never 0, new for every session
+  std::uint64_t client_nonce_ = 0;     // of the hello that opened it
   std::array<std::uint8_t, 16> client_addr_{};   // sockaddr_in of the client
   unsigned client_len_ = 0;
   bool first_tick_ = true;
@@ -154,7 +188,9 @@ class SimServer {
   ValveCommand newest_cmd_;
   bool new_command_ = false;           // a newer command came since the last tick
   bool have_command_ = false;          // a command came in this session
-  std::uint64_t ticks_without_ = 0;    // ticks since the last new command
+  std::uint64_t ticks_without_ = 0;    // ticks since the last new command (or the hello)
+
+  const LinkKey* key_ = nullptr;       // options_.key's
 
   // impairment
   LinkImpairment impairment_;
