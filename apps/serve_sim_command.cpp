@@ -37,6 +37,7 @@ struct ServeRequest {
   double rate_hz = 0.0;      // 0: the robot's control rate
   long long seed = -1;       // < 0: the scenario's seed
   int hold_ticks = 20;
+  int session_timeout_ticks = -1;  // < 0: max(1000, hold_ticks)
   bool json = false;
   bool realtime = true;      // lock memory, SCHED_FIFO for the serving thread
   std::string key_file;      // "" = no key
@@ -72,6 +73,8 @@ int cmd_serve_sim(const ServeRequest& req) {
   o.impairment.reorder_probability = req.reorder;
   o.impairment.seed = req.seed >= 0 ? static_cast<std::uint64_t>(req.seed) : scenario.seed;
   o.hold_ticks = static_cast<std::uint32_t>(req.hold_ticks);
+  o.session_timeout_ticks = static_cast<std::uint32_t>(req.session_timeout_ticks >= 0 ? req.session_timeout_ticks
+                                                                                     : std::max(1000, req.hold_ticks));
   if (req.duration_s >= 0.0) o.duration_s = req.duration_s;
   std::unique_ptr<runtime::SimServer> server;
   try {
@@ -87,10 +90,10 @@ int cmd_serve_sim(const ServeRequest& req) {
   install_stop_signal_handler(on_serve_stop_signal);
 
   // The first line names the address (a script may read the port from it when --port 0 chose one).
-  fmt::print("serve-sim: {} on {} at {:g} Hz; loss {:g}, delay {} ticks, reorder {:g}, hold {} ticks; {}; waiting "
-             "for a client (Ctrl-C stops)\n",
+  fmt::print("serve-sim: {} on {} at {:g} Hz; loss {:g}, delay {} ticks, reorder {:g}, hold {} ticks, session "
+             "timeout {} ticks; {}; waiting for a client (Ctrl-C stops)\n",
              scenario.name, server->address(), 1.0 / server->period_s(), req.loss, req.delay_ticks, req.reorder,
-             req.hold_ticks, o.key ? "frames authenticated (HMAC-SHA256, key " + req.key_file + ")"
+             req.hold_ticks, o.session_timeout_ticks, o.key ? "frames authenticated (HMAC-SHA256, key " + req.key_file + ")"
                                    : std::string("no key (frames not authenticated)"));
   std::fflush(stdout);
   // The box's thread at a real-time priority just below the loop's (run asks for 80): on one machine, a box that
@@ -113,6 +116,7 @@ int cmd_serve_sim(const ServeRequest& req) {
     j["ticks"] = s.ticks;
     j["plant_steps"] = s.plant_steps;
     j["late_ticks"] = s.late_ticks;
+    j["max_tick_late_us"] = static_cast<double>(s.max_tick_late_ns) * 1e-3;
     j["frames_sent"] = s.frames_sent;
     j["dropped"] = s.dropped;
     j["delayed"] = s.delayed;
@@ -140,10 +144,10 @@ int cmd_serve_sim(const ServeRequest& req) {
   } else if (!served) {
     fmt::print("serve-sim: no client came\n");
   } else {
-    fmt::print("serve-sim: {} ticks ({} late), {} plant periods; sent {} frames (dropped {}, delayed {}, reordered {}, "
-               "send failures {})\n",
-               s.ticks, s.late_ticks, s.plant_steps, s.frames_sent, s.dropped, s.delayed, s.reordered,
-               s.send_failures);
+    fmt::print("serve-sim: {} ticks ({} late, the latest {:.0f} us after its deadline), {} plant periods; sent {} frames "
+               "(dropped {}, delayed {}, reordered {}, send failures {})\n",
+               s.ticks, s.late_ticks, static_cast<double>(s.max_tick_late_ns) * 1e-3, s.plant_steps, s.frames_sent,
+               s.dropped, s.delayed, s.reordered, s.send_failures);
     fmt::print("  received {} commands ({} stale), {} hellos, {} sessions ({} timed out); held {} ticks, vented {} "
                "ticks\n",
                s.commands, s.stale_commands, s.hellos, s.sessions, s.session_timeouts, s.holding_ticks, s.vented_ticks);
@@ -189,6 +193,10 @@ void add_serve_sim_command(CLI::App& app, Registry& reg) {
   sub->add_option("--hold-ticks", req->hold_ticks, "periods the last command is held without a new one, then the "
                                                    "valves vent")
       ->check(CLI::Range(0, 100000));
+  sub->add_option("--session-timeout-ticks", req->session_timeout_ticks,
+                  "periods without a command after which the session ends and another client may say hello; at "
+                  "least --hold-ticks (default: 1000, or the hold if longer)")
+      ->check(CLI::Range(0, 1000000));
   sub->add_option("--key", req->key_file, "authenticate every frame with HMAC-SHA256 and the key in FILE (64 hex "
                                           "digits, mode 0600; docs/protocol.md); run must be given the same key")
       ->type_name("FILE");

@@ -25,6 +25,7 @@ std::int64_t now_ns() noexcept { return detail::monotonic_ns(); }
 constexpr int kMaxDrain = detail::kUdpMaxDrain;
 constexpr std::size_t kRxBuffer = detail::kUdpRxBuffer;
 constexpr int kMaxDelayTicks = 1000;
+constexpr std::uint32_t kMaxSessionTicks = 1'000'000;
 
 bool is_loopback(const sockaddr_in& a) noexcept { return (ntohl(a.sin_addr.s_addr) >> 24) == 127u; }
 static_assert(sizeof(sockaddr_in) <= 16, "the client's address is kept in 16 bytes");
@@ -53,6 +54,11 @@ SimServer::SimServer(const sim::RunSetup& setup, const SimServerOptions& options
     throw std::invalid_argument("serve duration " + std::to_string(options_.duration_s) + " s: must be positive");
   }
   if (options_.max_catch_up_ticks < 1) throw std::invalid_argument("max_catch_up_ticks must be at least 1");
+  if (!(options_.hold_ticks <= options_.session_timeout_ticks && options_.session_timeout_ticks <= kMaxSessionTicks)) {
+    throw std::invalid_argument("session timeout " + std::to_string(options_.session_timeout_ticks) +
+                                " ticks: accepted " + std::to_string(options_.hold_ticks) + " (the hold) to " +
+                                std::to_string(kMaxSessionTicks));
+  }
   SimBackendOptions so;
   so.follow_wall_clock = false;  // the box's own clock decides when the plant advances: one period per tick
   robot_ = std::make_unique<SimBackend>(setup, so);
@@ -106,6 +112,7 @@ SimServerStats SimServer::stats() const noexcept {
   s.ticks = get(counters_.ticks);
   s.plant_steps = get(counters_.plant_steps);
   s.late_ticks = get(counters_.late_ticks);
+  s.max_tick_late_ns = get(counters_.max_tick_late_ns);
   s.frames_sent = get(counters_.frames_sent);
   s.dropped = get(counters_.dropped);
   s.delayed = get(counters_.delayed);
@@ -291,14 +298,14 @@ void SimServer::tick(int plant_periods) noexcept {
   }
   std::uint32_t flags = 0;
   ValveCommand cmd = vent_command();
-  if (session_ == SessionState::kLive && ticks_without_ > options_.hold_ticks) {
-    // The session times out: the box vents this tick, and takes no more of its commands.
+  if (session_ == SessionState::kLive && ticks_without_ > options_.session_timeout_ticks) {
+    // The session times out: the box vents (it did since hold_ticks already), and takes no more of its commands.
     session_ = SessionState::kEnded;
     bump(counters_.session_timeouts);
   }
   if (session_ != SessionState::kLive) {
     flags |= kBoxVented | (session_ == SessionState::kEnded ? kBoxSessionEnded : 0u);
-  } else if (!have_command_) {
+  } else if (!have_command_ || ticks_without_ > options_.hold_ticks) {
     flags |= kBoxVented;
   } else {
     cmd = newest_cmd_;
@@ -403,6 +410,12 @@ bool SimServer::serve() {
     while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
     }
     const std::int64_t now = now_ns();
+    if (now > next) {
+      const auto late = static_cast<std::uint64_t>(now - next);
+      if (late > counters_.max_tick_late_ns.load(std::memory_order_relaxed)) {
+        counters_.max_tick_late_ns.store(late, std::memory_order_relaxed);
+      }
+    }
     if (!(static_cast<double>(now - origin) < duration_ns)) break;
     const auto due = static_cast<std::uint64_t>((now - origin) / period_ns);
     const std::uint64_t n = std::min<std::uint64_t>(due > done ? due - done : 1,

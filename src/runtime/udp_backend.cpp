@@ -244,9 +244,8 @@ bool UdpBackend::on_activate(std::string* error) {
 
 bool UdpBackend::on_acknowledge(std::string* error) {
   if (session_ended_) {
-    *error = "udp backend: the I/O box at " + address_ + " ended the session (no command reached it for " +
-             std::to_string(box_.hold_ticks) + " periods) and vented; it takes no more commands in it (configure "
-             "again for a new session)";
+    *error = "udp backend: the I/O box at " + address_ + " ended the session (no command reached it within its "
+             "session timeout) and vented; it takes no more commands in it (configure again for a new session)";
     return false;
   }
   if (health().lost_cycles > 0) {

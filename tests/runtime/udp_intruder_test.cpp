@@ -191,9 +191,11 @@ struct Session {
   std::unique_ptr<UdpBackend> client;
 };
 
+/// The session ends the tick the box vents (the shortest timeout allowed), so that the tests stay short.
 SimServerOptions box_options() {
   SimServerOptions so;
   so.hold_ticks = kHold;
+  so.session_timeout_ticks = kHold;
   return so;
 }
 
@@ -328,6 +330,38 @@ TEST(UdpIntruder, ANewSenderIsAcceptedOnlyAfterTheSessionTimedOutAndVented) {
   EXPECT_EQ(S.server->robot().last_written().voltage_v, Vec3::Constant(1.7));
   EXPECT_EQ(S.server->stats().foreign_rejected, 1u) << "the old client's command, of another session";
   EXPECT_EQ(count_type(next.take(), FrameType::kMeasurement), 1u) << "the new client gets the samples";
+}
+
+TEST(UdpIntruder, AVentedSessionIsStillTheClientsUntilItTimesOut) {
+  // The default: the box vents after hold_ticks, the session lasts until session_timeout_ticks.
+  SimServerOptions so;
+  so.hold_ticks = kHold;
+  so.session_timeout_ticks = 3 * kHold;
+  Session S(so);
+  ASSERT_TRUE(S.start());
+  for (int k = 0; k < 5; ++k) S.cycle(volts(2.0, 2.0, 2.0));
+  Peer next;
+  const auto silent_ticks = [&](std::uint32_t n) {
+    int answered = 0;
+    for (std::uint32_t k = 0; k < n; ++k) {
+      next.send(encoded(hello_frame(1)), S.server->port());
+      S.server->receive_for(0.5 * kPeriod);
+      S.server->tick();
+      answered += count_type(next.take(), FrameType::kAck) > 0 ? 1 : 0;
+    }
+    return answered;
+  };
+  EXPECT_EQ(silent_ticks(2 * kHold), 0);
+  EXPECT_TRUE(S.server->robot().last_written().vent) << "vented after the hold";
+  EXPECT_TRUE(S.server->session_live());
+  S.cycle(volts(1.5, 1.5, 1.5));  // the client comes back within the session timeout: its command is taken
+  EXPECT_EQ(S.server->robot().last_written().voltage_v, Vec3::Constant(1.5));
+  EXPECT_FALSE(S.server->robot().last_written().vent);
+  EXPECT_EQ(silent_ticks(3 * kHold), 0) << "no other sender while the session is live, vented or not";
+  EXPECT_EQ(S.server->stats().hello_refused, 5 * kHold);
+  S.server->tick();  // 3 * kHold + 1 ticks without a command: the session ends
+  EXPECT_FALSE(S.server->session_live());
+  EXPECT_EQ(silent_ticks(1), 1) << "now the other sender gets the box";
 }
 
 // ---- replays: the session id and the sequence numbers ----------------------------------------------------------

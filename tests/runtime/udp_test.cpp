@@ -218,7 +218,6 @@ TEST(UdpLockstep, DelayShowsAsTheAgeOfTheSamples) {
 TEST(UdpLockstep, SamplesOlderThanTheStaleAgeCountAsLostCycles) {
   SimServerOptions so;
   so.impairment.delay_ticks = 25;  // beyond stale_age_cycles = 20
-  so.hold_ticks = 100;             // the session outlives the 26 ticks before the first command
   Lockstep L(setup_at(kSlowPeriod), so);
   ASSERT_TRUE(L.start(so.impairment.delay_ticks + 1));
   Measurements m;
@@ -253,14 +252,35 @@ TEST(UdpLockstep, TheBoxHoldsTheLastCommandThenVents) {
   const Vec3 p_vented = L.server->robot().plant().state().x.pressure_pa;
   EXPECT_LT(p_vented.maxCoeff(), 0.5 * p_driven.minCoeff()) << "the muscles exhaust";
   EXPECT_GE(L.client->link().box_holding, 9u) << "the client sees the box's flags";
-  // The tick that vented ended the session: the client sees it, and takes no sample of it as fresh.
-  EXPECT_EQ(after.session_timeouts, 1u);
+  EXPECT_GE(L.client->link().box_vented, 25u);
+  EXPECT_EQ(after.session_timeouts, 0u) << "vented, the session lives on until its timeout (1000 ticks)";
+  EXPECT_TRUE(L.server->session_live());
+}
+
+TEST(UdpLockstep, AfterTheSessionTimeoutTheClientSeesTheSessionEnded) {
+  SimServerOptions so;
+  so.hold_ticks = 10;
+  so.session_timeout_ticks = 15;
+  Lockstep L(setup_at(kSlowPeriod), so);
+  ASSERT_TRUE(L.start());
+  Measurements m;
+  for (int k = 0; k < 10; ++k) L.cycle(volts(2.5, 2.5, 2.5), &m);
+  for (int k = 0; k < 40; ++k) {  // the client reads, sends nothing
+    L.client->read(&m);
+    L.server->tick();
+  }
+  EXPECT_EQ(L.server->stats().session_timeouts, 1u);
   EXPECT_FALSE(L.server->session_live());
-  EXPECT_GE(L.client->link().session_ended, 25u);
+  EXPECT_GE(L.client->link().session_ended, 20u) << "the box's samples of the ended session are not fresh";
   EXPECT_FALSE(L.client->comm_ok());
   L.client->fault("comm-watchdog");
   EXPECT_FALSE(L.client->acknowledge());
   EXPECT_NE(std::string(L.client->error()).find("ended the session"), std::string::npos) << L.client->error();
+  L.client->write(volts(2.5, 2.5, 2.5));
+  L.server->receive_for(0.5 * kSlowPeriod);
+  L.server->tick();
+  EXPECT_TRUE(L.server->robot().last_written().vent) << "the ended session's commands are not taken";
+  EXPECT_EQ(L.server->stats().expired_rejected, 2u) << "the fault's vent and the write after it";
 }
 
 TEST(UdpLockstep, AcknowledgeIsRefusedWhileTheBoxIsSilent) {
@@ -555,6 +575,14 @@ TEST(SimServerBox, TakesOnlyTheNewestCommandOfItsClient) {
 
 TEST(SimServerBox, RefusesImpairmentsOutOfRange) {
   const sim::RunSetup setup = setup_at(kSlowPeriod);
+  {
+    SimServerOptions o;
+    o.hold_ticks = 20;
+    o.session_timeout_ticks = 19;  // the session would end before the box vents
+    EXPECT_THROW(SimServer s(setup, o), std::invalid_argument);
+    o.session_timeout_ticks = 20;
+    EXPECT_NO_THROW(SimServer s(setup, o));
+  }
   for (const LinkImpairment& bad : {LinkImpairment{-0.1, 0, 0.0, 1}, LinkImpairment{1.5, 0, 0.0, 1},
                                     LinkImpairment{std::nan(""), 0, 0.0, 1}, LinkImpairment{0.0, -1, 0.0, 1},
                                     LinkImpairment{0.0, 1001, 0.0, 1}, LinkImpairment{0.0, 0, 2.0, 1}}) {

@@ -10,8 +10,10 @@
 //   - While a session is live, every datagram from another sender, or with another session id, is refused and
 //     counted (hello_refused, foreign_rejected); the client's own hello again (same address, port and nonce: its ack
 //     was lost) is answered again with the same session; its hello with another nonce is refused too.
-//   - A session ends (times out) on the tick that finds no new command for more than hold_ticks ticks: the box vents
-//     that tick, and from then on takes no command of that session (expired_rejected), however new its sequence
+//   - Without a new command the box holds the last one for hold_ticks ticks, then vents (the session goes on: the
+//     client's next command is taken). A session ends (times out) on the tick that finds no new command for more
+//     than session_timeout_ticks ticks (>= hold_ticks: the box has vented by then), counted from the last command or
+//     the hello. From then on the box takes no command of that session (expired_rejected), however new its sequence
 //     number: a timed-out session is never resumed. The measurements go on to its client, flagged vented and
 //     session-ended. Only then may a hello, from any sender, open a new session.
 //   - With a key (SimServerOptions::key) every frame in and out is tagged with HMAC-SHA256; frames whose tag is
@@ -21,7 +23,7 @@
 //   1. takes every datagram waiting: as above; the newest command of the session is kept, older ones are counted
 //      stale and dropped;
 //   2. applies the newest command if one came this tick; otherwise holds the last one for up to hold_ticks ticks,
-//      then vents and ends the session (and it vents before the first command);
+//      then vents (and it vents before the first command); ends the session after session_timeout_ticks;
 //   3. advances the plant one control period with it (the first tick only samples the robot as it stands) — the
 //      simulated robot is the in-process one (SimBackend, simulated clock): same plant, same scenario events;
 //   4. sends the measurement frame, through the impairment: dropped with probability `loss`, sent `delay_ticks`
@@ -59,8 +61,10 @@ void validate(const LinkImpairment& impairment);
 struct SimServerOptions {
   std::uint16_t port = 0;           ///< 0: any free port (port() tells which)
   LinkImpairment impairment;
-  std::uint32_t hold_ticks = 20;    ///< ticks the last command is held without a new one, then the box vents and
-                                    ///< the session ends
+  std::uint32_t hold_ticks = 20;    ///< ticks the last command is held without a new one, then the box vents
+  /// Ticks without a new command after which the session ends (the box vented at hold_ticks already); at least
+  /// hold_ticks. 1000 (1 s at 1 kHz) covers the client's set-up between its hello and its loop's first command.
+  std::uint32_t session_timeout_ticks = 1000;
   double duration_s = std::numeric_limits<double>::infinity();  ///< serve() ends this long after the first hello
   int max_catch_up_ticks = 50;      ///< most periods one late tick advances the plant [-]
   std::shared_ptr<const LinkKey> key;  ///< tag and check every frame with it (none: frames carry a zero tag)
@@ -71,6 +75,7 @@ struct SimServerStats {
   std::uint64_t ticks = 0;            ///< ticks done (frames sampled)
   std::uint64_t plant_steps = 0;      ///< control periods simulated
   std::uint64_t late_ticks = 0;       ///< ticks that advanced the plant more than one period
+  std::uint64_t max_tick_late_ns = 0; ///< serve(): the latest wake-up of a tick after its deadline [ns]
   std::uint64_t frames_sent = 0;      ///< measurement frames sent
   std::uint64_t dropped = 0;          ///< frames dropped by the impairment
   std::uint64_t delayed = 0;          ///< frames sent after their own tick (delay or reordering)
@@ -78,7 +83,7 @@ struct SimServerStats {
   std::uint64_t send_failures = 0;
   std::uint64_t hellos = 0;           ///< hellos answered (those that opened a session, and a client's repeats)
   std::uint64_t sessions = 0;         ///< sessions opened
-  std::uint64_t session_timeouts = 0; ///< sessions that ended for want of commands (the box vented)
+  std::uint64_t session_timeouts = 0; ///< sessions that ended for want of commands (session_timeout_ticks)
   std::uint64_t commands = 0;         ///< valid commands of the session received
   std::uint64_t stale_commands = 0;   ///< commands not newer than the one applied (late, reordered, repeated)
   std::uint64_t rejected = 0;         ///< every datagram refused: the four kinds below and an unexpected type
@@ -149,7 +154,7 @@ class SimServer {
     std::array<std::uint8_t, kMaxFrameSize> bytes{};
   };
   struct Counters {
-    std::atomic<std::uint64_t> ticks{0}, plant_steps{0}, late_ticks{0}, frames_sent{0}, dropped{0}, delayed{0},
+    std::atomic<std::uint64_t> ticks{0}, plant_steps{0}, late_ticks{0}, max_tick_late_ns{0}, frames_sent{0}, dropped{0}, delayed{0},
         reordered{0}, send_failures{0}, hellos{0}, sessions{0}, session_timeouts{0}, commands{0}, stale_commands{0},
         rejected{0}, hello_refused{0}, foreign_rejected{0}, expired_rejected{0}, discarded{0}, holding_ticks{0},
         vented_ticks{0}, last_command_seq{0}, queued{0};
