@@ -151,6 +151,10 @@ void add_run(CLI::App& app, Registry& reg) {
   sub->add_flag("--no-rt", *no_rt, "do not ask for locked memory and a real-time priority");
   sub->add_flag("--quiet", *quiet, "no status line");
   sub->add_flag("--json", *json, "print the summary as one JSON object");
+  sub->add_option("--comm-timeout-ms", req->comm_timeout_ms,
+                  "comm watchdog: fault after more than this without a fresh sample, in whole periods (default: 5 "
+                  "periods, 5 ms at 1 kHz); accepted 2 to 20 ms (docs/safety.md)")
+      ->check(CLI::Range(2.0, 20.0));
   sub->add_option("--key", *key_file, "udp backend: authenticate every frame with the key in FILE, as the box does "
                                       "(same as udp://HOST:PORT?key=FILE; docs/protocol.md)")
       ->type_name("FILE");

@@ -64,6 +64,21 @@ BackendMakers default_backends() {
   return m;
 }
 
+// ---- the comm watchdog ------------------------------------------------------------------------------------------
+
+int comm_watchdog_periods(double ms, double period_s) {
+  if (ms == 0.0) return -1;
+  if (!(2.0 <= ms && ms <= 20.0)) {
+    throw std::invalid_argument("comm timeout " + std::to_string(ms) + " ms: accepted 2 to 20 ms (docs/safety.md)");
+  }
+  const int n = static_cast<int>(std::floor(ms * 1e-3 / period_s + 1e-9));
+  if (n < 1) {
+    throw std::invalid_argument("comm timeout " + std::to_string(ms) + " ms is shorter than one control period (" +
+                                std::to_string(period_s * 1e3) + " ms)");
+  }
+  return n;
+}
+
 // ---- the run ----------------------------------------------------------------------------------------------------
 
 namespace {
@@ -116,6 +131,7 @@ RunOutcome run(const RunRequest& req, const experiment::ControllerMaker& maker, 
     set_period(&setup.nominal, 1.0 / req.rate_hz);
   }
   const double period = setup.truth.integrator.control_period_s;
+  const int comm_periods = comm_watchdog_periods(req.comm_timeout_ms, period);
 
   std::unique_ptr<control::Controller> controller;
   std::optional<control::Trajectory> trajectory;
@@ -149,7 +165,7 @@ RunOutcome run(const RunRequest& req, const experiment::ControllerMaker& maker, 
     ~ShutdownGuard() { hw->shutdown(); }
   } shutdown_guard{hw.get()};
   const model::RangeOfMotion rom = setup.subject ? setup.subject->rom : model::RangeOfMotion{};
-  std::unique_ptr<SafetyFilter> safety = make_safety_filter(setup.nominal, rom, trajectory.has_value());
+  std::unique_ptr<SafetyFilter> safety = make_safety_filter(setup.nominal, rom, trajectory.has_value(), comm_periods);
 
   // 2. Output: the log file exists (with its header) before the first cycle.
   std::error_code ec;
@@ -243,6 +259,7 @@ RunOutcome run(const RunRequest& req, const experiment::ControllerMaker& maker, 
   j["controller"] = controller_name;
   j["mode"] = req.fast ? "fast" : "real-time";
   j["period_s"] = period;
+  j["comm_watchdog_periods"] = comm_periods >= 0 ? comm_periods : SupervisorConfig{}.comm_max_lost_cycles;
   j["duration_s"] = scenario.duration_s;
   j["stop_reason"] = to_string(out.reason);
   if (!out.fault.empty()) j["fault"] = out.fault;

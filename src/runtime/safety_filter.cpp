@@ -54,9 +54,10 @@ bool SupervisorFilter::acknowledge() noexcept {
 }
 
 std::unique_ptr<SafetyFilter> make_safety_filter(const model::RobotParams& nominal, const model::RangeOfMotion& rom,
-                                                 bool tracking) {
+                                                 bool tracking, int comm_max_lost_cycles) {
   SupervisorConfig cfg(nominal, rom);
   if (!tracking) cfg.tracking_error_limit_rad = 0.0;
+  if (comm_max_lost_cycles >= 0) cfg.comm_max_lost_cycles = comm_max_lost_cycles;
   return std::make_unique<SupervisorFilter>(cfg);
 }
 

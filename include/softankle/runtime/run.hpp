@@ -41,7 +41,14 @@ struct RunRequest {
   std::size_t ring_capacity = 8192;   ///< log ring, records
   std::size_t fault_history = 2000;   ///< cycles in a fault report
   double status_interval_s = 0.2;     ///< status callback period [s]
+  /// The comm watchdog: a fault after more than this long without a fresh sample, in whole periods; 0 = the
+  /// supervisor's default (5 periods); otherwise 2 to 20 ms (docs/safety.md, "The I/O link") [ms].
+  double comm_timeout_ms = 0.0;
 };
+
+/// The comm watchdog's limit in periods for RunRequest::comm_timeout_ms at `period_s` (-1 for 0: the default);
+/// throws std::invalid_argument outside 2 to 20 ms (NaN included) or below one period.
+int comm_watchdog_periods(double comm_timeout_ms, double period_s);
 
 /// Builds the hardware interface for a --backend value (the part after "SCHEME://" is the maker's to parse).
 using BackendMaker = std::function<std::unique_ptr<HardwareInterface>(

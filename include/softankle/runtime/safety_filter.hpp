@@ -85,8 +85,9 @@ class SupervisorFilter final : public SafetyFilter {
 };
 
 /// The safety stage of a run: the supervisor for the nominal robot and the range of motion, with the
-/// tracking-error rule off when `tracking` is false (open-loop runs have no reference to track).
+/// tracking-error rule off when `tracking` is false (open-loop runs have no reference to track), and the comm
+/// watchdog's SupervisorConfig::comm_max_lost_cycles when `comm_max_lost_cycles` >= 0 (< 0: the default, 5).
 std::unique_ptr<SafetyFilter> make_safety_filter(const model::RobotParams& nominal, const model::RangeOfMotion& rom,
-                                                 bool tracking);
+                                                 bool tracking, int comm_max_lost_cycles = -1);
 
 }  // namespace softankle::runtime
