@@ -723,6 +723,8 @@ TEST(UdpRealTime, RunDrivesTheBoxThroughTheBackendMaker) {
   EXPECT_EQ(j["link"]["lost"].get<std::uint64_t>(), out.link->lost);
   EXPECT_EQ(j["link"]["measurements"].get<std::uint64_t>(), out.link->measurements);
   EXPECT_EQ(j["link"]["rejected"].get<std::uint64_t>(), 0u);
+  EXPECT_EQ(j["link"]["foreign_session"].get<std::uint64_t>(), out.link->foreign_session);
+  EXPECT_EQ(j["link"]["session_ended"].get<std::uint64_t>(), out.link->session_ended);
   EXPECT_EQ(j["hardware"]["reads"].get<std::uint64_t>(), out.health.reads);
   EXPECT_EQ(j["hardware"]["stale_reads"].get<std::uint64_t>(), out.health.stale_reads);
 
