@@ -159,7 +159,6 @@ bool UdpBackend::on_configure(std::string* error) {
   std::int64_t next_hello = now_ns();
   bool refused = false;
   bool acked = false;
-  std::array<std::uint64_t, kFrameStatusCount> refused_by{};  // what came back that was not an ack, by status
   std::array<std::uint8_t, kRxBuffer> buf{};
   while (!acked && now_ns() < deadline) {
     if (now_ns() >= next_hello) {
@@ -186,10 +185,8 @@ bool UdpBackend::on_configure(std::string* error) {
       }
       Frame f;
       const auto size = static_cast<std::size_t>(r);
-      const FrameStatus st = size > buf.size() ? FrameStatus::kTooLong
-                                               : decode_frame(std::span<const std::uint8_t>(buf.data(), size), &f, key_);
-      if (st != FrameStatus::kOk) {
-        ++refused_by[static_cast<std::size_t>(st)];
+      if (size > buf.size() ||
+          decode_frame(std::span<const std::uint8_t>(buf.data(), size), &f, key_) != FrameStatus::kOk) {
         continue;
       }
       // Only the answer to this configure()'s hellos: an ack of an earlier one (replayed, or late) is not.
@@ -201,22 +198,14 @@ bool UdpBackend::on_configure(std::string* error) {
     }
   }
   if (!acked) {
-    const auto saw = [&](FrameStatus s) { return refused_by[static_cast<std::size_t>(s)] > 0; };
-    std::string why;
-    if (refused) {
-      why = " (nothing listens on that port; is `softankle serve-sim` running?)";
-    } else if (saw(FrameStatus::kUnexpectedMac)) {
-      why = " (the box's frames carry a MAC: give the link's key, ?key=FILE or --key FILE)";
-    } else if (saw(FrameStatus::kNoMac)) {
-      why = " (the box's frames carry no MAC: it has no key, this end has one)";
-    } else if (saw(FrameStatus::kBadMac)) {
-      why = " (the box's frames fail authentication: the two ends have different keys)";
-    } else if (saw(FrameStatus::kBadVersion)) {
-      why = " (the box speaks another protocol version than " + std::to_string(kProtocolVersion) + ")";
-    } else {
-      why = " (a box that requires a key does not answer a hello without a valid MAC; one with a live session "
-            "answers no other client until that session has timed out)";
-    }
+    // A box answers nothing it refuses (a hello without the right MAC, of another version, or while another
+    // client's session is live): all this end can say is what may be wrong.
+    const std::string why =
+        refused ? " (nothing listens on that port; is `softankle serve-sim` running?)"
+                : std::string(" (is it serving another client? it answers none until that session has timed out; "
+                              "does it require a key (") +
+                      (key_ != nullptr ? "this end has one: the same file?" : "this end has none: --key FILE") +
+                      ")? does it speak protocol version " + std::to_string(kProtocolVersion) + "?)";
     *error = "udp backend: no answer from the I/O box at " + address_ + " within " +
              std::to_string(options_.connect_timeout_s) + " s" + why;
     close_socket();

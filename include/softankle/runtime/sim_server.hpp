@@ -119,6 +119,7 @@ class SimServer {
   /// Handles datagrams (hellos acked, commands kept) until a client has said hello, or `timeout_s` passed, or
   /// request_stop(). True when there is a client.
   bool wait_for_client(double timeout_s);
+  // The three below: on the ticking thread, or while nothing ticks.
   /// A session was opened (it may have ended since).
   bool has_client() const noexcept { return session_ != SessionState::kNone; }
   /// A session is open and has not timed out.
