@@ -26,6 +26,10 @@ find_package(yaml-cpp REQUIRED)
 find_package(fmt REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(Threads REQUIRED)
+# libsodium (Debian: libsodium-dev) for the I/O link's HMAC-SHA256 and its random session ids (docs/protocol.md);
+# it ships a pkg-config file, no CMake package.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(SODIUM REQUIRED IMPORTED_TARGET libsodium>=1.0.18)
 
 add_library(softankle_warnings INTERFACE)
 target_compile_options(softankle_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
@@ -64,7 +68,7 @@ endforeach()
 target_link_libraries(softankle_core PUBLIC Eigen3::Eigen Threads::Threads)
 target_compile_definitions(softankle_core PUBLIC EIGEN_MPL2_ONLY)
 target_link_libraries(softankle_control PRIVATE fmt::fmt)
-target_link_libraries(softankle_runtime PRIVATE nlohmann_json::nlohmann_json fmt::fmt)
+target_link_libraries(softankle_runtime PRIVATE nlohmann_json::nlohmann_json fmt::fmt PkgConfig::SODIUM)
 target_link_libraries(softankle_config PRIVATE yaml-cpp fmt::fmt)
 target_link_libraries(softankle_experiment PRIVATE nlohmann_json::nlohmann_json fmt::fmt)
 # The whole library: softankle::softankle.

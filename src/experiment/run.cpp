@@ -49,6 +49,21 @@ BackendMakers default_backends() {
   return m;
 }
 
+// ---- the comm watchdog ------------------------------------------------------------------------------------------
+
+int comm_watchdog_periods(double ms, double period_s) {
+  if (ms == 0.0) return -1;
+  if (!(2.0 <= ms && ms <= 20.0)) {
+    throw Error(Problem{"", "--comm-timeout-ms", fmt::format("{}", ms), "2 to 20 ms (docs/safety.md)"});
+  }
+  const int n = static_cast<int>(std::floor(ms * 1e-3 / period_s + 1e-9));
+  if (n < 1) {
+    throw Error(Problem{"", "--comm-timeout-ms", fmt::format("{}", ms),
+                        fmt::format("at least one control period ({} ms)", period_s * 1e3)});
+  }
+  return n;
+}
+
 // ---- the run ----------------------------------------------------------------------------------------------------
 
 namespace {
@@ -105,6 +120,8 @@ RunOutcome run(const RunRequest& req, const runtime::ControllerMaker& maker, con
     set_period(&setup.nominal, 1.0 / req.rate_hz);
   }
   runtime::RunPlan plan = runtime::plan_run(setup, req.controller, req.controller_file, maker);
+  const int comm_periods = comm_watchdog_periods(req.comm_timeout_ms, plan.loop.period_s);
+  if (comm_periods >= 0) plan.supervisor.comm_max_lost_cycles = comm_periods;
   // The output directory is checked (new, empty, or --overwrite) before the robot is brought up.
   prepare_output_dir(req.out_dir, {"log.csv", "summary.json", "fault_report*"}, req.overwrite);
 
@@ -215,6 +232,7 @@ RunOutcome run(const RunRequest& req, const runtime::ControllerMaker& maker, con
   j["controller"] = plan.controller_name;
   j["mode"] = req.fast ? "fast" : "real-time";
   j["period_s"] = plan.loop.period_s;
+  j["comm_watchdog_periods"] = plan.supervisor.comm_max_lost_cycles;
   j["duration_s"] = scenario.duration_s;
   j["completed"] = out.reason == StopReason::kDuration;
   j["stop_reason"] = to_string(out.reason);
@@ -263,6 +281,8 @@ RunOutcome run(const RunRequest& req, const runtime::ControllerMaker& maker, con
                  {"rejected", l.rejected},
                  {"rejected_by_status", by_status},
                  {"unexpected", l.unexpected},
+                 {"foreign_session", l.foreign_session},
+                 {"session_ended", l.session_ended},
                  {"timeouts", l.timeouts},
                  {"receive_errors", l.receive_errors},
                  {"commands_sent", l.commands_sent},

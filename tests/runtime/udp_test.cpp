@@ -262,6 +262,34 @@ TEST(UdpLockstep, TheBoxHoldsTheLastCommandThenVents) {
   EXPECT_LT(p_vented.maxCoeff(), 0.5 * p_driven.minCoeff()) << "the muscles exhaust";
   EXPECT_GE(L.client->link().box_holding, 9u) << "the client sees the box's flags";
   EXPECT_GE(L.client->link().box_vented, 25u);
+  EXPECT_EQ(after.session_timeouts, 0u) << "vented, the session lives on until its timeout (1000 ticks)";
+  EXPECT_TRUE(L.server->session_live());
+}
+
+TEST(UdpLockstep, AfterTheSessionTimeoutTheClientSeesTheSessionEnded) {
+  SimServerOptions so;
+  so.hold_ticks = 10;
+  so.session_timeout_ticks = 15;
+  Lockstep L(setup_at(kSlowPeriod), so);
+  ASSERT_TRUE(L.start());
+  Measurements m;
+  for (int k = 0; k < 10; ++k) L.cycle(volts(2.5, 2.5, 2.5), &m);
+  for (int k = 0; k < 40; ++k) {  // the client reads, sends nothing
+    L.client->read(&m);
+    L.server->tick();
+  }
+  EXPECT_EQ(L.server->stats().session_timeouts, 1u);
+  EXPECT_FALSE(L.server->session_live());
+  EXPECT_GE(L.client->link().session_ended, 20u) << "the box's samples of the ended session are not fresh";
+  EXPECT_FALSE(L.client->comm_ok());
+  L.client->fault("comm-watchdog");
+  EXPECT_FALSE(L.client->acknowledge());
+  EXPECT_NE(std::string(L.client->error()).find("ended the session"), std::string::npos) << L.client->error();
+  L.client->write(volts(2.5, 2.5, 2.5));
+  L.server->receive_for(0.5 * kSlowPeriod);
+  L.server->tick();
+  EXPECT_TRUE(L.server->robot().last_written().vent) << "the ended session's commands are not taken";
+  EXPECT_EQ(L.server->stats().expired_rejected, 2u) << "the fault's vent and the write after it";
 }
 
 TEST(UdpLockstep, AcknowledgeIsRefusedWhileTheBoxIsSilent) {
@@ -338,10 +366,13 @@ std::vector<std::uint8_t> encoded(const Frame& f) {
   return b;
 }
 
-Frame measurement(std::uint64_t seq, double t) {
+constexpr std::uint64_t kHandSession = 0x0123456789ABCDEFull;  // the hand-made box's session id
+
+Frame measurement(std::uint64_t seq, double t, std::uint64_t session = kHandSession) {
   Frame f;
   f.type = FrameType::kMeasurement;
   f.sequence = seq;
+  f.session = session;
   f.timestamp_ns = protocol_clock_ns();
   f.measurement.sample.t_s = t;
   f.measurement.sample.angles_rad = Vec2(0.01 * static_cast<double>(seq), 0.0);
@@ -359,18 +390,27 @@ TEST(UdpBackendClient, SortsWhatAHandMadeBoxSends) {
     ASSERT_EQ(decode_frame(std::span<const std::uint8_t>(buf.data(), n), &hello), FrameStatus::kOk);
     ASSERT_EQ(hello.type, FrameType::kHello);
     EXPECT_EQ(hello.hello.period_ns, 10'000'000u);
+    EXPECT_NE(hello.hello.nonce, 0u);
+    EXPECT_EQ(hello.session, 0u);
     Frame ack;
     ack.type = FrameType::kAck;
     ack.sequence = hello.sequence;
+    ack.session = kHandSession + 1;
     ack.ack.period_ns = 10'000'000;
     ack.ack.hold_ticks = 5;
+    ack.ack.next_sequence = 50;
+    ack.ack.nonce = hello.hello.nonce + 1;  // an ack of another hello (an old one replayed): not taken
+    box.send(encoded(ack), peer);
+    ack.session = kHandSession;
     ack.ack.next_sequence = 100;
+    ack.ack.nonce = hello.hello.nonce;
     box.send(encoded(ack), peer);
   });
   const bool configured = client.configure();
   handshake.join();
   ASSERT_TRUE(configured) << client.error();
   EXPECT_EQ(client.box().next_sequence, 100u);
+  EXPECT_EQ(client.session_id(), kHandSession) << "the ack that echoes this hello's nonce";
   // The configure vent reached the box as a command frame.
   {
     std::array<std::uint8_t, 256> buf{};
@@ -381,6 +421,7 @@ TEST(UdpBackendClient, SortsWhatAHandMadeBoxSends) {
     EXPECT_EQ(c.type, FrameType::kCommand);
     EXPECT_TRUE(c.command.vent);
     EXPECT_EQ(c.sequence, 1u);
+    EXPECT_EQ(c.session, kHandSession);
   }
   box.send(encoded(measurement(100, 0.0)), peer);
   ASSERT_TRUE(client.activate()) << client.error();
@@ -390,10 +431,11 @@ TEST(UdpBackendClient, SortsWhatAHandMadeBoxSends) {
   std::vector<std::uint8_t> cut = encoded(measurement(105, 0.05));
   cut.resize(cut.size() - 1);
   std::vector<std::uint8_t> huge(600, 0x53);
-  std::vector<std::uint8_t> garbage(60, 0xA5);
+  std::vector<std::uint8_t> garbage(100, 0xA5);
   Frame cmd;
   cmd.type = FrameType::kCommand;
   cmd.sequence = 1;
+  cmd.session = kHandSession;
   box.send(encoded(measurement(99, 0.0)), peer);    // before the session
   box.send(encoded(measurement(100, 0.0)), peer);   // duplicate
   box.send(encoded(measurement(102, 0.02)), peer);  // 101 missing for now
@@ -403,6 +445,7 @@ TEST(UdpBackendClient, SortsWhatAHandMadeBoxSends) {
   box.send(huge, peer);
   box.send(garbage, peer);
   box.send(encoded(cmd), peer);                     // a type the client does not expect
+  box.send(encoded(measurement(110, 0.1, kHandSession + 1)), peer);  // another session's
   box.send(encoded(measurement(103, 0.03)), peer);
 
   Measurements m;
@@ -424,6 +467,7 @@ TEST(UdpBackendClient, SortsWhatAHandMadeBoxSends) {
   EXPECT_EQ(l.rejected_by_status[static_cast<std::size_t>(FrameStatus::kTooLong)], 1u);
   EXPECT_EQ(l.rejected_by_status[static_cast<std::size_t>(FrameStatus::kBadMagic)], 1u);
   EXPECT_EQ(l.unexpected, 1u);
+  EXPECT_EQ(l.foreign_session, 1u);
   EXPECT_FALSE(client.read(&m)) << "nothing new: a stale read after the timeout";
   EXPECT_EQ(m.sequence, 103u) << "the last sample is held";
   box.send(encoded(measurement(106, 0.06)), peer);
@@ -483,11 +527,15 @@ TEST(SimServerBox, TakesOnlyTheNewestCommandOfItsClient) {
   hello.type = FrameType::kHello;
   hello.sequence = 7;
   hello.hello.period_ns = 10'000'000;
+  hello.hello.nonce = 0xC0FFEE;
   client.send(encoded(hello), box);
   ASSERT_TRUE(server.wait_for_client(5.0));
   const Frame ack = receive_frame(client);
   EXPECT_EQ(ack.type, FrameType::kAck);
   EXPECT_EQ(ack.sequence, 7u) << "the ack answers its hello";
+  EXPECT_EQ(ack.ack.nonce, 0xC0FFEEu) << "and echoes its nonce";
+  EXPECT_NE(ack.session, 0u);
+  EXPECT_EQ(ack.session, server.session_id());
   EXPECT_EQ(ack.ack.period_ns, 10'000'000u);
   EXPECT_EQ(ack.ack.hold_ticks, 20u);
   EXPECT_EQ(ack.ack.next_sequence, 1u);
@@ -498,18 +546,20 @@ TEST(SimServerBox, TakesOnlyTheNewestCommandOfItsClient) {
   EXPECT_EQ(first.sequence, 1u);
   EXPECT_EQ(first.measurement.command_echo, 0u);
   EXPECT_EQ(first.measurement.box_flags, static_cast<std::uint32_t>(kBoxVented)) << "vented before any command";
+  EXPECT_EQ(first.session, ack.session);
 
-  const auto command = [](std::uint64_t seq, double v) {
+  const auto command = [&](std::uint64_t seq, double v) {
     Frame c;
     c.type = FrameType::kCommand;
     c.sequence = seq;
+    c.session = ack.session;
     c.command = volts(v, v, v);
     return encoded(c);
   };
   client.send(command(5, 2.0), box);
   client.send(command(3, 2.5), box);    // older than 5: stale
   client.send(command(5, 2.5), box);    // repeated: stale
-  stranger.send(command(9, 3.0), box);  // not the client's
+  stranger.send(command(9, 3.0), box);  // not the client's (though it has the session id)
   client.send(std::vector<std::uint8_t>(60, 0), box);
   server.tick();
   const Frame second = receive_frame(client);
@@ -524,13 +574,24 @@ TEST(SimServerBox, TakesOnlyTheNewestCommandOfItsClient) {
   EXPECT_EQ(st.commands, 1u);
   EXPECT_EQ(st.stale_commands, 2u);
   EXPECT_EQ(st.rejected, 2u);
+  EXPECT_EQ(st.foreign_rejected, 1u) << "the stranger's command";
+  EXPECT_EQ(st.rejected_by_status[static_cast<std::size_t>(FrameStatus::kTooShort)], 1u) << "the 60 zero bytes";
   EXPECT_EQ(st.hellos, 1u);
+  EXPECT_EQ(st.sessions, 1u);
   EXPECT_EQ(st.frames_sent, 3u);
   EXPECT_EQ(st.plant_steps, 2u) << "the first tick samples the robot as it stands";
 }
 
 TEST(SimServerBox, RefusesImpairmentsOutOfRange) {
   const sim::RunSetup setup = setup_at(kSlowPeriod);
+  {
+    SimServerOptions o;
+    o.hold_ticks = 20;
+    o.session_timeout_ticks = 19;  // the session would end before the box vents
+    EXPECT_THROW(SimServer s(setup, o), std::invalid_argument);
+    o.session_timeout_ticks = 20;
+    EXPECT_NO_THROW(SimServer s(setup, o));
+  }
   for (const LinkImpairment& bad : {LinkImpairment{-0.1, 0, 0.0, 1}, LinkImpairment{1.5, 0, 0.0, 1},
                                     LinkImpairment{std::nan(""), 0, 0.0, 1}, LinkImpairment{0.0, -1, 0.0, 1},
                                     LinkImpairment{0.0, 1001, 0.0, 1}, LinkImpairment{0.0, 0, 2.0, 1}}) {
@@ -677,6 +738,8 @@ TEST(UdpRealTime, RunDrivesTheBoxThroughTheBackendMaker) {
   EXPECT_EQ(j["link"]["lost"].get<std::uint64_t>(), out.link->lost);
   EXPECT_EQ(j["link"]["measurements"].get<std::uint64_t>(), out.link->measurements);
   EXPECT_EQ(j["link"]["rejected"].get<std::uint64_t>(), 0u);
+  EXPECT_EQ(j["link"]["foreign_session"].get<std::uint64_t>(), out.link->foreign_session);
+  EXPECT_EQ(j["link"]["session_ended"].get<std::uint64_t>(), out.link->session_ended);
   EXPECT_EQ(j["hardware"]["reads"].get<std::uint64_t>(), out.health.reads);
   EXPECT_EQ(j["hardware"]["stale_reads"].get<std::uint64_t>(), out.health.stale_reads);
 
