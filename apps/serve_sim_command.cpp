@@ -114,7 +114,7 @@ int cmd_serve_sim(const ServeRequest& req) {
     j["impairment"] = {{"loss", req.loss}, {"delay_ticks", req.delay_ticks}, {"reorder", req.reorder},
                        {"seed", o.impairment.seed}};
     j["ticks"] = s.ticks;
-    j["plant_steps"] = s.plant_steps;
+    j["plant_periods"] = s.plant_periods;
     j["late_ticks"] = s.late_ticks;
     j["max_tick_late_us"] = static_cast<double>(s.max_tick_late_ns) * 1e-3;
     j["frames_sent"] = s.frames_sent;
@@ -146,7 +146,7 @@ int cmd_serve_sim(const ServeRequest& req) {
   } else {
     fmt::print("serve-sim: {} ticks ({} late, the latest {:.0f} us after its deadline), {} plant periods; sent {} frames "
                "(dropped {}, delayed {}, reordered {}, send failures {})\n",
-               s.ticks, s.late_ticks, static_cast<double>(s.max_tick_late_ns) * 1e-3, s.plant_steps, s.frames_sent,
+               s.ticks, s.late_ticks, static_cast<double>(s.max_tick_late_ns) * 1e-3, s.plant_periods, s.frames_sent,
                s.dropped, s.delayed, s.reordered, s.send_failures);
     fmt::print("  received {} commands ({} stale), {} hellos, {} sessions ({} timed out); held {} ticks, vented {} "
                "ticks\n",

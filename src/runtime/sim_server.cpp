@@ -109,7 +109,7 @@ SimServerStats SimServer::stats() const noexcept {
   const auto get = [](const std::atomic<std::uint64_t>& c) { return c.load(std::memory_order_relaxed); };
   SimServerStats s;
   s.ticks = get(counters_.ticks);
-  s.plant_steps = get(counters_.plant_steps);
+  s.plant_periods = get(counters_.plant_periods);
   s.late_ticks = get(counters_.late_ticks);
   s.max_tick_late_ns = get(counters_.max_tick_late_ns);
   s.frames_sent = get(counters_.frames_sent);
@@ -328,7 +328,7 @@ void SimServer::tick(int plant_periods) noexcept {
       plant_clock_.sleep_until_ns(plant_clock_.now_ns() + period_ns(period_s_));
       robot_->read(&m);
     }
-    bump(counters_.plant_steps, static_cast<std::uint64_t>(n));
+    bump(counters_.plant_periods, static_cast<std::uint64_t>(n));
     if (n > 1) bump(counters_.late_ticks);
   }
   f.sequence = next_seq_++;

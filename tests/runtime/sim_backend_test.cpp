@@ -27,12 +27,12 @@ TEST(SimBackend, OneSimulatedPeriodPerPeriodOfTheClock) {
   ASSERT_TRUE(hw.activate());
   Measurements m;
   ASSERT_TRUE(hw.read(&m));
-  EXPECT_EQ(hw.plant_steps(), 0u) << "the first read samples the robot as it stands";
+  EXPECT_EQ(hw.plant_periods(), 0u) << "the first read samples the robot as it stands";
   EXPECT_DOUBLE_EQ(m.t_s, 0.0);
   for (int k = 1; k <= 10; ++k) {
     hw.write(ValveCommand{Vec3::Constant(1.0), false});
     ASSERT_TRUE(tick(clock, hw, &m));
-    EXPECT_EQ(hw.plant_steps(), static_cast<std::uint64_t>(k));
+    EXPECT_EQ(hw.plant_periods(), static_cast<std::uint64_t>(k));
     EXPECT_NEAR(m.t_s, k * hw.period_s(), 1e-12);
   }
   // A read with no time passed gets no new sample; three periods at once give three plant steps.
@@ -40,10 +40,10 @@ TEST(SimBackend, OneSimulatedPeriodPerPeriodOfTheClock) {
   EXPECT_EQ(hw.early_reads(), 1u);
   clock.sleep_until_ns(clock.now_ns() + 3 * period_ns(hw.period_s()));
   ASSERT_TRUE(hw.read(&m));
-  EXPECT_EQ(hw.plant_steps(), 13u);
+  EXPECT_EQ(hw.plant_periods(), 13u);
   // A transition's vent takes effect at once and does not advance time.
   ASSERT_TRUE(hw.deactivate());
-  EXPECT_EQ(hw.plant_steps(), 13u);
+  EXPECT_EQ(hw.plant_periods(), 13u);
 }
 
 TEST(SimBackend, SameTrajectoryAsThePlantSteppedByHand) {
@@ -140,7 +140,7 @@ TEST(SimBackend, DroppedSamplesKeepTheRobotMovingAndBlockAcknowledge) {
   hw.read(&m);
   hw.drop_samples(3);
   for (int k = 0; k < 3; ++k) EXPECT_FALSE(tick(clock, hw, &m));
-  EXPECT_EQ(hw.plant_steps(), 3u);
+  EXPECT_EQ(hw.plant_periods(), 3u);
   EXPECT_EQ(hw.health().lost_cycles, 3u);
   hw.drop_samples(10);
   hw.fault("communication lost");
@@ -162,17 +162,17 @@ TEST(SimBackend, OnTheMonotonicClockItCatchesUpWithTime) {
   hw.read(&m);
   std::this_thread::sleep_for(std::chrono::milliseconds(20));  // 20 periods at least
   ASSERT_TRUE(hw.read(&m));
-  EXPECT_GE(hw.plant_steps(), 19u) << "the robot moved on while nobody read it";
+  EXPECT_GE(hw.plant_periods(), 19u) << "the robot moved on while nobody read it";
   EXPECT_GE(m.t_s, 19 * hw.period_s());
   // Read again at once: within the same plant period there is no new sample (the last one is held).
-  const std::uint64_t before = hw.plant_steps();
+  const std::uint64_t before = hw.plant_periods();
   const double t_before = m.t_s;
   if (!hw.read(&m)) {
-    EXPECT_EQ(hw.plant_steps(), before);
+    EXPECT_EQ(hw.plant_periods(), before);
     EXPECT_EQ(m.t_s, t_before);
     EXPECT_EQ(hw.early_reads(), 1u);
   } else {  // a period boundary passed between the two reads
-    EXPECT_GT(hw.plant_steps(), before);
+    EXPECT_GT(hw.plant_periods(), before);
     EXPECT_GT(m.t_s, t_before);
   }
 }
@@ -187,9 +187,9 @@ TEST(SimBackend, CatchUpIsSpreadOverReads) {
   hw.read(&m);
   clock.sleep_until_ns(clock.now_ns() + 30 * period_ns(hw.period_s()));  // a 30-period stall
   ASSERT_TRUE(hw.read(&m));
-  EXPECT_EQ(hw.plant_steps(), 5u) << "at most 5 periods per read";
+  EXPECT_EQ(hw.plant_periods(), 5u) << "at most 5 periods per read";
   for (int i = 0; i < 5; ++i) hw.read(&m);
-  EXPECT_EQ(hw.plant_steps(), 30u) << "the rest caught up over the next reads, none lost";
+  EXPECT_EQ(hw.plant_periods(), 30u) << "the rest caught up over the next reads, none lost";
   EXPECT_FALSE(hw.read(&m)) << "and no more than the clock says";
 }
 

@@ -579,7 +579,7 @@ TEST(SimServerBox, TakesOnlyTheNewestCommandOfItsClient) {
   EXPECT_EQ(st.hellos, 1u);
   EXPECT_EQ(st.sessions, 1u);
   EXPECT_EQ(st.frames_sent, 3u);
-  EXPECT_EQ(st.plant_steps, 2u) << "the first tick samples the robot as it stands";
+  EXPECT_EQ(st.plant_periods, 2u) << "the first tick samples the robot as it stands";
 }
 
 TEST(SimServerBox, RefusesImpairmentsOutOfRange) {

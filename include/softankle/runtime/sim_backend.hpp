@@ -38,7 +38,7 @@ class SimBackend final : public HardwareInterface {
   /// Control period of the plant [s].
   double period_s() const noexcept { return period_s_; }
   /// Plant periods simulated so far.
-  std::uint64_t plant_steps() const noexcept { return steps_; }
+  std::uint64_t plant_periods() const noexcept { return steps_; }
   /// Reads that came within the plant period of the previous one: no new sample.
   std::uint64_t early_reads() const noexcept { return early_reads_; }
   /// The plant's true state behind the last sample.

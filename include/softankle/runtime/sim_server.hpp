@@ -73,7 +73,7 @@ struct SimServerOptions {
 /// Counters of the box (any thread may read them while it serves).
 struct SimServerStats {
   std::uint64_t ticks = 0;            ///< ticks done (frames sampled)
-  std::uint64_t plant_steps = 0;      ///< control periods simulated
+  std::uint64_t plant_periods = 0;      ///< control periods simulated
   std::uint64_t late_ticks = 0;       ///< ticks that advanced the plant more than one period
   std::uint64_t max_tick_late_ns = 0; ///< serve(): the latest wake-up of a tick after its deadline [ns]
   std::uint64_t frames_sent = 0;      ///< measurement frames sent
@@ -155,7 +155,7 @@ class SimServer {
     std::array<std::uint8_t, kMaxFrameSize> bytes{};
   };
   struct Counters {
-    std::atomic<std::uint64_t> ticks{0}, plant_steps{0}, late_ticks{0}, max_tick_late_ns{0}, frames_sent{0}, dropped{0}, delayed{0},
+    std::atomic<std::uint64_t> ticks{0}, plant_periods{0}, late_ticks{0}, max_tick_late_ns{0}, frames_sent{0}, dropped{0}, delayed{0},
         reordered{0}, send_failures{0}, hellos{0}, sessions{0}, session_timeouts{0}, commands{0}, stale_commands{0},
         rejected{0}, hello_refused{0}, foreign_rejected{0}, expired_rejected{0}, discarded{0}, holding_ticks{0},
         vented_ticks{0}, last_command_seq{0}, queued{0};
