@@ -1,5 +1,7 @@
 #include "yaml_reader.hpp"
 
+#include "input_file.hpp"
+
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <algorithm>
@@ -201,24 +203,13 @@ std::string Range::describe() const {
 
 // ---------------------------------------------------------------------------------------------------------------
 YamlReader::YamlReader(std::string path) : file_(std::move(path)) {
-  namespace fs = std::filesystem;
-  std::error_code ec;
-  if (!fs::exists(file_, ec)) {
-    add({file_, "", "no such file", "an existing YAML file", 0});
+  std::string text;
+  InputFileError error;
+  if (!read_input_file(file_, "YAML", kMaxYamlFileBytes, &text, &error)) {
+    add({file_, "", error.what, error.expected, 0});
     return;
   }
-  if (fs::is_directory(file_, ec)) {
-    add({file_, "", "is a directory", "a YAML file", 0});
-    return;
-  }
-  std::ifstream in(file_, std::ios::binary);
-  std::ostringstream text;
-  if (in) text << in.rdbuf();
-  if (!in || in.bad()) {
-    add({file_, "", "cannot be read", "a readable YAML file", 0});
-    return;
-  }
-  parse(text.str());
+  parse(text);
 }
 
 YamlReader YamlReader::from_text(const std::string& text, std::string name) {
@@ -229,6 +220,10 @@ YamlReader YamlReader::from_text(const std::string& text, std::string name) {
 }
 
 void YamlReader::parse(const std::string& text) {
+  if (const std::size_t bad = invalid_utf8_offset(text); bad != std::string::npos) {
+    add({file_, "", describe_invalid_utf8(text, bad), "a file of UTF-8 text", 0});
+    return;
+  }
   try {
     root_.reset(YAML::Load(text));
   } catch (const YAML::Exception& e) {

@@ -1,5 +1,7 @@
 #include "softankle/control/trajectory.hpp"
 
+#include "../config/input_file.hpp"
+
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -581,13 +583,11 @@ void check_options(const CsvOptions& o) {
 
 Trajectory Trajectory::from_csv(const std::string& path, const model::RangeOfMotion& rom,
                                 const CsvOptions& options) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in)
-    throw TrajectoryError({{path, 0, "", "", "cannot open the file", "a readable CSV file"}});
-  std::ostringstream text;
-  text << in.rdbuf();
-  if (in.bad()) throw TrajectoryError({{path, 0, "", "", "read error", "a readable CSV file"}});
-  return from_csv_text(text.str(), path, rom, options);
+  std::string text;
+  config::InputFileError error;
+  if (!config::read_input_file(path, "CSV", config::kMaxCsvFileBytes, &text, &error))
+    throw TrajectoryError({{path, 0, "", "", error.what, error.expected}});
+  return from_csv_text(text, path, rom, options);
 }
 
 Trajectory Trajectory::from_csv_text(std::string_view text, std::string_view name, const model::RangeOfMotion& rom,
@@ -595,6 +595,8 @@ Trajectory Trajectory::from_csv_text(std::string_view text, std::string_view nam
   check_options(options);
   const std::string file(name);
   CsvProblems pr(file);
+  if (const std::size_t bad = config::invalid_utf8_offset(text); bad != std::string_view::npos)
+    throw TrajectoryError({{file, 0, "", "", config::describe_invalid_utf8(text, bad), "a file of UTF-8 text"}});
   if (text.substr(0, 3) == "\xEF\xBB\xBF") text.remove_prefix(3);  // UTF-8 byte order mark
 
   // --- lines: blank lines and lines starting with '#' are skipped; rows are 1-based line numbers

@@ -6,6 +6,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "../config/input_file.hpp"
 #include "../config/yaml_reader.hpp"
 #include "softankle/core/fastmath.hpp"
 
@@ -56,11 +57,17 @@ std::string resolve_path(const std::string& scenario_file, const std::string& p)
 // Reads a two-column CSV (time, value) with a header line; problems go to the reader.
 void load_samples_csv(YamlReader& r, const Node& at, const std::string& key, const std::string& path,
                       Profile* out) {
-  std::ifstream in(path);
-  if (!in) {
-    r.problem(at, key, "a readable CSV file (could not open " + path + ")");
+  std::string text;
+  config::InputFileError error;
+  if (!config::read_input_file(path, "CSV", config::kMaxCsvFileBytes, &text, &error)) {
+    r.problem(at, key, error.expected + " (" + path + " " + error.what + ")");
     return;
   }
+  if (const std::size_t bad = config::invalid_utf8_offset(text); bad != std::string::npos) {
+    r.problem(at, key, "a file of UTF-8 text (" + path + ": " + config::describe_invalid_utf8(text, bad) + ")");
+    return;
+  }
+  std::istringstream in(text);
   std::string line;
   std::getline(in, line);  // header
   int row = 1;

@@ -2,7 +2,12 @@
 
 #include <gtest/gtest.h>
 
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <limits>
 #include <string>
 
@@ -232,6 +237,48 @@ TEST(YamlReader, CrossCheckProblemsAndDeduplication) {
   EXPECT_EQ(r.problems()[0].message(), "t.yaml:2: hi = 1: expected a number greater than lo (5)");
   EXPECT_EQ(r.problems()[1].key, "absent.key");
   EXPECT_EQ(r.problems()[1].value, "");
+}
+
+// Every loader reads through YamlReader: only regular files up to the size limit, and only UTF-8 text.
+TEST(YamlReader, RefusesNonRegularFilesAtOnce) {
+  const std::string dir = ::testing::TempDir() + "yaml-reader-" + std::to_string(::getpid());
+  std::filesystem::create_directories(dir);
+  const std::string fifo = dir + "/fifo.yaml";
+  std::filesystem::remove(fifo);
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  for (const std::string& path : {fifo, std::string("/dev/zero"), dir}) {
+    YamlReader r(path);  // returns at once: no blocking open, no endless read
+    EXPECT_FALSE(r.loaded()) << path;
+    ASSERT_EQ(r.problem_count(), 1u) << path;
+    EXPECT_EQ(r.problems()[0].file, path);
+    EXPECT_EQ(r.problems()[0].expected, "a regular YAML file") << r.problems()[0].message();
+  }
+  std::filesystem::remove_all(dir);
+}
+
+TEST(YamlReader, RefusesAFileOverTheSizeLimit) {
+  const std::string path = ::testing::TempDir() + "big-" + std::to_string(::getpid()) + ".yaml";
+  {
+    std::ofstream out(path);
+    out << "a: 1\n";
+    for (int i = 0; i < 1100; ++i) out << "# " << std::string(1000, 'x') << "\n";  // > 1 MiB of comments
+  }
+  YamlReader r(path);
+  EXPECT_FALSE(r.loaded());
+  ASSERT_EQ(r.problem_count(), 1u);
+  EXPECT_EQ(r.problems()[0].expected, "a YAML file of at most 1048576 bytes (1 MiB)") << r.problems()[0].message();
+  std::filesystem::remove(path);
+}
+
+TEST(YamlReader, RefusesTextThatIsNotUtf8) {
+  YamlReader r = YamlReader::from_text("a: 1\nname: caf\xe9\n", "latin1.yaml");
+  EXPECT_FALSE(r.loaded());
+  ASSERT_EQ(r.problem_count(), 1u);
+  EXPECT_EQ(r.problems()[0].message(),
+            "latin1.yaml: byte 0xe9 at line 2, column 10 is not valid UTF-8: expected a file of UTF-8 text");
+  YamlReader ok = YamlReader::from_text("name: caf\xc3\xa9\n", "utf8.yaml");
+  EXPECT_TRUE(ok.loaded());
+  EXPECT_EQ(ok.text(ok.root(), "name"), "caf\xc3\xa9");
 }
 
 }  // namespace

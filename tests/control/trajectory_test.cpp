@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -576,7 +579,7 @@ TEST(TrajectoryCsv, OtherBadFilesGiveClearErrors) {
     Trajectory::from_csv("/nonexistent/dir/traj.csv", kRom);
     ADD_FAILURE() << "no error";
   } catch (const TrajectoryError& e) {
-    EXPECT_TRUE(contains(e.what(), "/nonexistent/dir/traj.csv: cannot open the file")) << e.what();
+    EXPECT_TRUE(contains(e.what(), "/nonexistent/dir/traj.csv: no such file; accepted: an existing CSV file")) << e.what();
   }
   EXPECT_THROW(Trajectory::from_csv_text(good_csv(), "o.csv", kRom, {.min_rate_hz = 100.0, .max_rate_hz = 50.0}),
                TrajectoryError);
@@ -723,4 +726,28 @@ TEST(Trajectory, CopiesShareSampledDataAndAgree) {
   const Trajectory d;
   EXPECT_EQ(d.duration_s(), 0.0);
   EXPECT_EQ(d.evaluate(1.0).q, Vec2::Zero());
+}
+
+// from_csv reads only a regular file up to the CSV limit (64 MiB), of UTF-8 text: a FIFO would block, /dev/zero
+// never end.
+TEST(TrajectoryCsv, OnlyRegularUtf8FilesAreRead) {
+  const std::string fifo = ::testing::TempDir() + "traj-fifo-" + std::to_string(::getpid()) + ".csv";
+  std::remove(fifo.c_str());
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  for (const std::string& path : {fifo, std::string("/dev/zero")}) {
+    try {
+      Trajectory::from_csv(path, kRom);
+      ADD_FAILURE() << path << " read";
+    } catch (const TrajectoryError& e) {
+      EXPECT_TRUE(contains(e.what(), path + ": is a ")) << e.what();
+      EXPECT_TRUE(contains(e.what(), "accepted: a regular CSV file")) << e.what();
+    }
+  }
+  std::remove(fifo.c_str());
+  try {
+    Trajectory::from_csv_text("t_s,theta_deg,phi_deg,note\n0,0,0,caf\xe9\n0.01,0,0,x\n", "l.csv", kRom);
+    ADD_FAILURE() << "Latin-1 read";
+  } catch (const TrajectoryError& e) {
+    EXPECT_TRUE(contains(e.what(), "l.csv: byte 0xe9 at line 2, column 10 is not valid UTF-8")) << e.what();
+  }
 }

@@ -162,3 +162,33 @@ TEST(Scenario, ResistanceWindowActsOnThePlatform) {
   EXPECT_GT(r.rows[700].external_torque[1], 1.0);  // pushing the toe down = plantarflexion torque
   EXPECT_EQ(r.rows[1100].external_force_n, 0.0);
 }
+
+// A name that is not UTF-8 used to load, run the whole session and only then fail writing summary.json; it is
+// refused at load now, with every other text of the file.
+TEST(Scenario, TextThatIsNotUtf8IsRefusedAtLoad) {
+  std::string text = kOpenLoop;
+  text.replace(text.find("name: t"), 7, "name: t\xff");
+  const std::string path = write_temp("latin1.yaml", text);
+  try {
+    load_scenario(path);
+    FAIL() << "a name with byte 0xff loaded";
+  } catch (const config::ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find(path + ": byte 0xff at line 2, column 8 is not valid UTF-8"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
+// A profile CSV the scenario names goes through the same file checks (a FIFO would block, /dev/zero never end).
+TEST(Scenario, ProfileCsvMustBeARegularFile) {
+  for (const std::string& csv : {std::string("/dev/zero"), temp_dir().string()}) {
+    std::string text = kOpenLoop;
+    text.replace(text.find("{kind: constant, value: 1.5}"), 28, "{kind: csv, file: " + csv + "}");
+    try {
+      load_scenario(write_temp("csv.yaml", text));
+      FAIL() << csv << " loaded";
+    } catch (const config::ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find("a regular CSV file (" + csv + " is a "), std::string::npos) << e.what();
+    }
+  }
+}
