@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Installs every Debian package softankle needs to build, test, benchmark and plot.
+# Installs every Debian package softankle needs to build, test, benchmark, plot and fuzz (clang with libFuzzer:
+# Debian 12 bookworm's clang 14 and its runtime libraries, scripts/fuzz.sh).
 # Safe to run twice: apt-get skips what is already installed. Needs root (or sudo).
 set -euo pipefail
 PACKAGES=(
@@ -7,6 +8,7 @@ PACKAGES=(
   libeigen3-dev libyaml-cpp-dev libcli11-dev libfmt-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev googletest libbenchmark-dev
   gnuplot-nox
+  clang libclang-rt-14-dev
 )
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi

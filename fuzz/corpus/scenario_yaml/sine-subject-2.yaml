@@ -1,0 +1,16 @@
+# The paper's robustness test (section 4.3, Tables 4 and 5) with subject 2 of Table 3 strapped on: the same sine as
+# sine-no-subject.yaml; passive training (the subject relaxes: the passive ankle impedance, drawn from the seed, and
+# the foot's mass are the disturbance).
+#   softankle simulate scenarios/sine-subject-2.yaml --controller abs-smc --out out/subject-2
+name: sine-subject-2
+description: the paper's sine, f = 0.1 Hz, subject 2 (passive); 2-s approach, 4 evaluated periods
+duration_s: 42
+seed: 1
+subject:
+  id: 2
+trajectory:
+  kind: sine
+  amplitude_deg: [10.0, 10.0]
+  frequency_hz: 0.1
+  approach_s: 2.0
+evaluate_from_s: 2.0

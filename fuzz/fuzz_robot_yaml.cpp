@@ -1,0 +1,15 @@
+// libFuzzer harness: the bytes as config/robot.yaml, through the loader (file checks, YAML, every key's range).
+// A refused file is a ConfigError; anything else escaping the loader, a crash or a sanitizer report is a finding.
+#include <cstddef>
+#include <cstdint>
+
+#include "fuzz_file.hpp"
+#include "softankle/config/loader.hpp"
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  try {
+    (void)softankle::config::load_robot(softankle::fuzz::yaml_file().write(data, size));
+  } catch (const softankle::config::ConfigError&) {
+  }
+  return 0;
+}
