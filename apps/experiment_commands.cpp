@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "commands.hpp"
+#include "validators.hpp"
 #include "softankle/control/factory.hpp"
 #include "softankle/experiment/figures.hpp"
 #include "softankle/experiment/report.hpp"
@@ -231,9 +232,15 @@ int cmd_sweep(ReproduceArgs a, const std::string& spec) {
 void add_common(CLI::App* sub, const std::shared_ptr<ReproduceArgs>& a) {
   auto& o = a->options;
   sub->add_option("--controllers", a->controllers, "comma-separated controllers (default bs-smc,abs-smc)");
-  sub->add_option("--seed", a->seed, "seed of every run (default 1)")->check(CLI::Range(0LL, 2147483647LL));
-  sub->add_option("--periods", o.protocol.periods, "evaluated periods of the sine (default 4)")->check(CLI::Range(1, 100));
-  sub->add_option("--jobs", o.jobs, "worker threads (default: the available cores)")->check(CLI::Range(0u, 256u));
+  sub->add_option("--seed", a->seed, "seed of every run (default 1)")
+      ->check(kFiniteNumber)
+      ->check(CLI::Range(0LL, 2147483647LL));
+  sub->add_option("--periods", o.protocol.periods, "evaluated periods of the sine (default 4)")
+      ->check(kFiniteNumber)
+      ->check(CLI::Range(1, 100));
+  sub->add_option("--jobs", o.jobs, "worker threads (default: the available cores)")
+      ->check(kFiniteNumber)
+      ->check(CLI::Range(0u, 256u));
   sub->add_option("--json", o.json_path, "also write the summary JSON to this file");
   sub->add_flag("--no-figures", a->no_figures, "write no PNG figures");
   sub->add_flag("--quiet", a->quiet, "no progress on stderr");
@@ -250,6 +257,7 @@ void add_experiment_commands(CLI::App& app, Registry& reg) {
     add_common(sub, a);
     sub->add_option("--subjects", a->subjects, "comma-separated subject ids 1..5, or none (default 1,2,3,4,5)");
     sub->add_option("--frequency-hz", a->options.protocol.frequency_hz, "the sine's frequency (default 0.1 Hz)")
+        ->check(kFiniteNumber)
         ->check(CLI::Range(0.001, 5.0));
     sub->add_option("--experiments", a->experiments,
                     "comma-separated subset of step, sine-no-subject, sine-subject, disturbance (default all)");
@@ -266,7 +274,7 @@ void add_experiment_commands(CLI::App& app, Registry& reg) {
     sub->add_option("--frequencies", *spec, "FROM:TO:COUNT or F1,F2,... in Hz (default 0.05:0.5:10)");
     sub->add_option("--out", a->options.out_dir, "output directory (default results/sweep)");
     sub->add_option("--breakdown-me-pct", a->options.breakdown_me_pct,
-                    "tracking breaks down above this worst-axis ME % (default 25)")
+                    "tracking breaks down above this worst-axis ME % (default 25)")->check(kFiniteNumber)
         ->check(CLI::Range(0.1, 1000.0));
     add_common(sub, a);
     reg.on(sub, [a, spec] { return cmd_sweep(*a, *spec); });

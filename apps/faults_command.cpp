@@ -6,6 +6,7 @@
 #include <string>
 
 #include "commands.hpp"
+#include "validators.hpp"
 #include "progress.hpp"
 #include "softankle/runtime/faults.hpp"
 
@@ -60,8 +61,12 @@ void add_faults_command(CLI::App& app, Registry& reg) {
   auto seed = std::make_shared<long long>(1);
   sub->add_flag("--json", *json, "print the results as one JSON object");
   sub->add_option("--only", opt->only, "run only the scenarios whose name contains this");
-  sub->add_option("--subject", opt->subject_id, "paper subject (1-5) for the scenarios")->check(CLI::Range(1, 5));
-  sub->add_option("--seed", *seed, "seed of the plant and the subject")->check(CLI::Range(0LL, 2147483647LL));
+  sub->add_option("--subject", opt->subject_id, "paper subject (1-5) for the scenarios")
+      ->check(kFiniteNumber)
+      ->check(CLI::Range(1, 5));
+  sub->add_option("--seed", *seed, "seed of the plant and the subject")
+      ->check(kFiniteNumber)
+      ->check(CLI::Range(0LL, 2147483647LL));
   sub->add_flag("--list", *list, "list the scenarios without running them");
   sub->add_flag("--quiet", *quiet, "no progress line");
   reg.on(sub, [=] {

@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "commands.hpp"
+#include "validators.hpp"
 #include "softankle/config/loader.hpp"
 #include "softankle/experiment/plot.hpp"
 #include "softankle/model/kinematics.hpp"
@@ -157,8 +158,12 @@ void add_model_commands(CLI::App& app, Registry& reg) {
   {
     auto* sub = app.add_subcommand("ik", "inverse kinematics: wire lengths, actuator positions, contractions, Jacobian");
     auto th = std::make_shared<double>(0.0), ph = std::make_shared<double>(0.0);
-    sub->add_option("--theta-deg", *th, "rotation about X (inversion +) [deg]")->required()->check(CLI::Range(-60.0, 60.0));
-    sub->add_option("--phi-deg", *ph, "rotation about Y (plantarflexion +) [deg]")->required()->check(CLI::Range(-60.0, 60.0));
+    sub->add_option("--theta-deg", *th, "rotation about X (inversion +) [deg]")
+        ->check(kFiniteNumber)
+        ->required()->check(CLI::Range(-60.0, 60.0));
+    sub->add_option("--phi-deg", *ph, "rotation about Y (plantarflexion +) [deg]")
+        ->check(kFiniteNumber)
+        ->required()->check(CLI::Range(-60.0, 60.0));
     sub->add_option("--robot", ro->file, "robot configuration (default: config/robot.yaml)");
     sub->add_flag("--json", *json, "print one JSON object");
     reg.on(sub, [=] { return cmd_ik(*ro, *th, *ph, *json); });
@@ -167,6 +172,7 @@ void add_model_commands(CLI::App& app, Registry& reg) {
     auto* sub = app.add_subcommand("fk", "forward kinematics from three actuator positions (Gauss-Newton)");
     auto a = std::make_shared<std::vector<double>>();
     sub->add_option("--actuator-mm", *a, "actuator positions A1 A2 A3, positive when a muscle contracts [mm]")
+        ->check(kFiniteNumber)
         ->required()
         ->expected(3)
         ->check(CLI::Range(-150.0, 150.0));
@@ -178,8 +184,8 @@ void add_model_commands(CLI::App& app, Registry& reg) {
     auto* sub = app.add_subcommand("workspace", "the tension-feasible workspace (pull-only muscles hold any torque)");
     auto range = std::make_shared<double>(30.0), step = std::make_shared<double>(1.0);
     auto png = std::make_shared<std::string>();
-    sub->add_option("--range-deg", *range, "half-width of the grid [deg] (default 30)");
-    sub->add_option("--step-deg", *step, "grid step [deg] (default 1)");
+    sub->add_option("--range-deg", *range, "half-width of the grid [deg] (default 30)")->check(kFiniteNumber);
+    sub->add_option("--step-deg", *step, "grid step [deg] (default 1)")->check(kFiniteNumber);
     sub->add_option("--png", *png, "draw the feasibility margin into this PNG file");
     sub->add_option("--robot", ro->file, "robot configuration (default: config/robot.yaml)");
     sub->add_flag("--json", *json, "print one JSON object");

@@ -13,6 +13,7 @@
 #include <filesystem>
 
 #include "commands.hpp"
+#include "validators.hpp"
 #include "softankle/experiment/simulate.hpp"
 #include "softankle/runtime/run.hpp"
 
@@ -143,8 +144,9 @@ void add_run(CLI::App& app, Registry& reg) {
                   "controller gains (default: config/controllers/NAME.yaml)");
   sub->add_option("--out", req->out_dir, "output directory (log.csv, summary.json, fault reports; default runs/<scenario>)");
   sub->add_option("--rate", req->rate_hz, "loop rate [Hz] (default: the robot's control rate, 1000)")
+      ->check(kFiniteNumber)
       ->check(CLI::Range(100.0, 10000.0));
-  sub->add_option("--duration", req->duration_s, "run length [s] (default: the scenario's)")
+  sub->add_option("--duration", req->duration_s, "run length [s] (default: the scenario's)")->check(kFiniteNumber)
       ->check(CLI::Range(0.0, 1e6));
   sub->add_flag("--fast", req->fast, "fast mode: simulated time, no sleeping (sim backend only)");
   sub->add_flag("--no-rt", *no_rt, "do not ask for locked memory and a real-time priority");

@@ -11,6 +11,7 @@
 #include <string>
 
 #include "commands.hpp"
+#include "validators.hpp"
 #include "softankle/runtime/loop.hpp"
 #include "softankle/runtime/sim_server.hpp"
 #include "softankle/sim/runner.hpp"
@@ -136,26 +137,33 @@ void add_serve_sim_command(CLI::App& app, Registry& reg) {
   auto* sub = app.add_subcommand("serve-sim", "serve the simulated robot over UDP on 127.0.0.1 in real time, as an "
                                               "I/O box (for run --backend udp://127.0.0.1:PORT)");
   auto req = std::make_shared<ServeRequest>();
-  sub->add_option("--port", req->port, "UDP port on 127.0.0.1 (0: any free port, printed)")
+  sub->add_option("--port", req->port, "UDP port on 127.0.0.1 (0: any free port, printed)")->check(kFiniteNumber)
       ->required()
       ->check(CLI::Range(0, 65535));
   sub->add_option("--scenario", req->scenario_path, "scenario file: the robot, subject, seed, pose and events "
                                                     "(default: the shipped robot, no subject)")
       ->check(CLI::ExistingFile);
-  sub->add_option("--loss", req->loss, "probability that a measurement frame is dropped")->check(CLI::Range(0.0, 1.0));
+  sub->add_option("--loss", req->loss, "probability that a measurement frame is dropped")
+      ->check(kFiniteNumber)
+      ->check(CLI::Range(0.0, 1.0));
   sub->add_option("--delay-ticks", req->delay_ticks, "every measurement frame sent this many periods late")
+      ->check(kFiniteNumber)
       ->check(CLI::Range(0, 1000));
   sub->add_option("--reorder", req->reorder, "probability that a frame is sent after the next one")
+      ->check(kFiniteNumber)
       ->check(CLI::Range(0.0, 1.0));
   sub->add_option("--duration-s", req->duration_s, "serve this long after the first client's hello, and wait at "
                                                    "most this long for it [s] (default: until Ctrl-C)")
+      ->check(kFiniteNumber)
       ->check(CLI::Range(0.001, 1e6));
   sub->add_option("--rate", req->rate_hz, "control rate [Hz] (default: the robot's, 1000); run's --rate must match")
+      ->check(kFiniteNumber)
       ->check(CLI::Range(100.0, 10000.0));
   sub->add_option("--seed", req->seed, "seed of the loss and reorder draws (default: the scenario's)")
+      ->check(kFiniteNumber)
       ->check(CLI::Range(0LL, 2147483647LL));
   sub->add_option("--hold-ticks", req->hold_ticks, "periods the last command is held without a new one, then the "
-                                                   "valves vent")
+                                                   "valves vent")->check(kFiniteNumber)
       ->check(CLI::Range(0, 100000));
   sub->add_flag("--json", req->json, "print the counters as one JSON object at the end");
   sub->add_flag("--no-rt", [req](std::int64_t) { req->realtime = false; },

@@ -5,6 +5,7 @@
 #include <memory>
 
 #include "commands.hpp"
+#include "validators.hpp"
 #include "progress.hpp"
 #include "softankle/experiment/simulate.hpp"
 
@@ -57,7 +58,9 @@ void add_sim_commands(CLI::App& app, Registry& reg) {
   sub->add_option("--out", req->out_dir, "output directory (log.csv, summary.json)");
   sub->add_option("--controller", req->controller, "bs-smc, abs-smc, pid, actuator-pid, bs-smc-oracle, abs-smc-oracle");
   sub->add_option("--controller-config", req->controller_file, "controller gains (default: config/controllers/NAME.yaml)");
-  sub->add_option("--seed", *seed, "override the scenario's seed")->check(CLI::Range(0LL, 2147483647LL));
+  sub->add_option("--seed", *seed, "override the scenario's seed")
+      ->check(kFiniteNumber)
+      ->check(CLI::Range(0LL, 2147483647LL));
   sub->add_flag("--json", *json, "print the summary as one JSON object");
   sub->add_flag("--quiet", *quiet, "no progress line");
   reg.on(sub, [=] {

@@ -1,0 +1,26 @@
+#pragma once
+// The one check every numeric command-line option carries: a finite number. CLI11 reads numbers with strtold and
+// its Range compares with < and >, so NaN ("nan") passes every range and "inf" or 1e999 (infinite as a double)
+// pass one-sided ones. This validator refuses them with the option's name and the value as given (exit code 2);
+// text that is no number at all is left to CLI11's own conversion error.
+#include <CLI/CLI.hpp>
+#include <cmath>
+#include <cstdlib>
+#include <limits>
+#include <string>
+
+namespace softankle::apps {
+
+inline std::string finite_number_check(std::string& text) {
+  char* end = nullptr;
+  const long double v = std::strtold(text.c_str(), &end);  // as CLI11 reads it
+  if (end == text.c_str()) return {};                      // not a number: CLI11 says so
+  const long double max = std::numeric_limits<double>::max();
+  if (!(-max <= v && v <= max)) return "value " + text + " is not a finite number (NaN and infinities are refused)";
+  return {};
+}
+
+/// ->check(kFiniteNumber) on every numeric option (before its range).
+inline const CLI::Validator kFiniteNumber{finite_number_check, "FINITE", "finite number"};
+
+}  // namespace softankle::apps
