@@ -2,12 +2,14 @@
 #include <fmt/format.h>
 
 #include <cmath>
+#include <cstdint>
 #include <filesystem>
 #include <fstream>
 #include <memory>
 #include <nlohmann/json.hpp>
 
 #include "commands.hpp"
+#include "progress.hpp"
 #include "validators.hpp"
 #include "softankle/config/loader.hpp"
 #include "softankle/experiment/plot.hpp"
@@ -86,24 +88,32 @@ int cmd_workspace(const RobotOption& ro, double range_deg, double step_deg, cons
   if (!(step_deg > 0.0 && step_deg <= range_deg)) {
     throw UsageError(fmt::format("--step-deg {} is outside (0, range = {}]", step_deg, range_deg));
   }
+  const std::uint64_t count = model::workspace_grid_points(deg2rad(range_deg), deg2rad(step_deg));
+  if (count > model::kMaxWorkspaceGridPoints) {
+    throw UsageError(fmt::format("--step-deg {} over --range-deg {} is a grid of {} poses; at most {} (a half-width "
+                                 "of at most 1000 steps: --step-deg >= {})",
+                                 step_deg, range_deg, count, model::kMaxWorkspaceGridPoints, range_deg / 1000.0));
+  }
   const model::RobotParams robot = ro.load();
-  const auto pts = model::workspace_grid(robot.geometry, deg2rad(range_deg), deg2rad(step_deg));
+  ProgressLine bar("workspace", count < 250000);  // long grids only
+  const auto pts = model::workspace_grid(robot.geometry, deg2rad(range_deg), deg2rad(step_deg),
+                                         [&](double f) { bar.update(f); });
+  bar.done();
   std::size_t feasible = 0;
   double min_margin = 1.0;
+  // The largest square |theta|, |phi| <= k step that is entirely feasible: k below the smallest ring index
+  // max(|i|, |j|) of an infeasible pose, at most the grid's half-width n.
+  const auto n = static_cast<std::int64_t>(std::floor(range_deg / step_deg + 1e-9));
+  std::int64_t first_infeasible_ring = n + 1;
   for (const auto& p : pts) {
     feasible += p.feasible;
     min_margin = std::min(min_margin, p.margin);
-  }
-  // The largest square |theta|, |phi| <= r that is entirely feasible.
-  double inner = 0.0;
-  for (double r = step_deg; r <= range_deg + 1e-9; r += step_deg) {
-    bool all = true;
-    for (const auto& p : pts) {
-      if (std::max(std::abs(rad2deg(p.q[0])), std::abs(rad2deg(p.q[1]))) <= r + 1e-9 && !p.feasible) all = false;
+    if (!p.feasible) {
+      const double ring = std::max(std::abs(p.q[0]), std::abs(p.q[1])) / deg2rad(step_deg);
+      first_infeasible_ring = std::min(first_infeasible_ring, static_cast<std::int64_t>(std::llround(ring)));
     }
-    if (!all) break;
-    inner = r;
   }
+  const double inner = static_cast<double>(std::max<std::int64_t>(first_infeasible_ring - 1, 0)) * step_deg;
   if (!png.empty()) {
     namespace fs = std::filesystem;
     const fs::path data = fs::path(png).replace_extension(".dat");

@@ -3,6 +3,9 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
 
 namespace softankle::model {
 
@@ -137,17 +140,43 @@ bool tension_feasible(const Geometry& g, const Vec2& q, double* margin) {
   return m > 0.0;
 }
 
-std::vector<WorkspacePoint> workspace_grid(const Geometry& g, double range_rad, double step_rad) {
+namespace {
+/// n = floor(range / step) of the grid, in 64 bits; -1 for arguments that make no grid, INT64_MAX past 2^62.
+std::int64_t half_steps(double range_rad, double step_rad) noexcept {
+  if (!(std::isfinite(range_rad) && range_rad >= 0.0 && std::isfinite(step_rad) && step_rad > 0.0)) return -1;
+  const double n = std::floor(range_rad / step_rad + 1e-9);
+  if (!(n < 4.6e18)) return std::numeric_limits<std::int64_t>::max();
+  return static_cast<std::int64_t>(n);
+}
+}  // namespace
+
+std::uint64_t workspace_grid_points(double range_rad, double step_rad) noexcept {
+  const std::int64_t n = half_steps(range_rad, step_rad);
+  if (n < 0) return 0;
+  if (n >= (std::int64_t{1} << 31) - 1) return std::numeric_limits<std::uint64_t>::max();  // (2n + 1)^2 > 2^64
+  const auto side = static_cast<std::uint64_t>(2 * n + 1);
+  return side * side;
+}
+
+std::vector<WorkspacePoint> workspace_grid(const Geometry& g, double range_rad, double step_rad,
+                                           const std::function<void(double)>& progress) {
+  const std::uint64_t count = workspace_grid_points(range_rad, step_rad);
+  if (count == 0 || count > kMaxWorkspaceGridPoints) {
+    throw std::invalid_argument("workspace grid of " + std::to_string(count) + " poses (half-width " +
+                                std::to_string(range_rad) + " rad, step " + std::to_string(step_rad) +
+                                " rad): accepted 1 to " + std::to_string(kMaxWorkspaceGridPoints));
+  }
+  const std::int64_t n = half_steps(range_rad, step_rad);
   std::vector<WorkspacePoint> pts;
-  const int n = static_cast<int>(std::floor(range_rad / step_rad + 1e-9));
-  pts.reserve(static_cast<std::size_t>((2 * n + 1) * (2 * n + 1)));
-  for (int i = -n; i <= n; ++i) {
-    for (int j = -n; j <= n; ++j) {
-      const Vec2 q(i * step_rad, j * step_rad);
+  pts.reserve(static_cast<std::size_t>(count));
+  for (std::int64_t i = -n; i <= n; ++i) {
+    for (std::int64_t j = -n; j <= n; ++j) {
+      const Vec2 q(static_cast<double>(i) * step_rad, static_cast<double>(j) * step_rad);
       double m = 0.0;
       const bool f = tension_feasible(g, q, &m);
       pts.push_back({q, f, m});
     }
+    if (progress) progress(static_cast<double>(i + n + 1) / static_cast<double>(2 * n + 1));
   }
   return pts;
 }

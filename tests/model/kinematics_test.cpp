@@ -2,6 +2,12 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cstdint>
+#include <limits>
+#include <stdexcept>
+#include <vector>
+
 #include <Eigen/Dense>
 
 #include "support/alloc_counter.hpp"
@@ -161,6 +167,27 @@ TEST(Kinematics, RehabilitationRangeIsTensionFeasible) {
     EXPECT_TRUE(p.feasible) << rad2deg(p.q[0]) << " " << rad2deg(p.q[1]);
     EXPECT_GT(p.margin, 0.05);
   }
+}
+
+TEST(Kinematics, WorkspaceGridSizeIsComputedIn64Bits) {
+  EXPECT_EQ(workspace_grid_points(deg2rad(30.0), deg2rad(1.0)), 61u * 61u);
+  EXPECT_EQ(workspace_grid_points(deg2rad(30.0), deg2rad(0.01)), 6001u * 6001u);  // 36 012 001: past the maximum
+  EXPECT_EQ(workspace_grid_points(deg2rad(10.0), deg2rad(0.01)), kMaxWorkspaceGridPoints);
+  EXPECT_EQ(workspace_grid_points(deg2rad(30.0), deg2rad(1e-8)), std::numeric_limits<std::uint64_t>::max());
+  EXPECT_EQ(workspace_grid_points(1.0, 0.0), 0u);
+  EXPECT_EQ(workspace_grid_points(std::nan(""), 0.1), 0u);
+  // a grid past the maximum is refused, not wrapped around (1e-8 deg used to give "1 of 1 poses")
+  EXPECT_THROW(workspace_grid(kG, deg2rad(30.0), deg2rad(1e-8)), std::invalid_argument);
+  EXPECT_THROW(workspace_grid(kG, deg2rad(30.0), deg2rad(0.01)), std::invalid_argument);
+}
+
+TEST(Kinematics, WorkspaceGridReportsProgressRowByRow) {
+  std::vector<double> seen;
+  const auto pts = workspace_grid(kG, deg2rad(10.0), deg2rad(2.0), [&](double f) { seen.push_back(f); });
+  EXPECT_EQ(pts.size(), 121u);
+  ASSERT_EQ(seen.size(), 11u);
+  EXPECT_DOUBLE_EQ(seen.back(), 1.0);
+  EXPECT_TRUE(std::is_sorted(seen.begin(), seen.end()));
 }
 
 TEST(Kinematics, DegenerateGeometryIsNotFeasible) {

@@ -1,6 +1,8 @@
 #pragma once
 // Kinematics of the 2-DOF platform (docs/model.md sections 1-3): orientation, wire lengths (inverse kinematics),
 // the analytic wire Jacobian, forward kinematics from three actuator positions, and the tension-feasible workspace.
+#include <cstdint>
+#include <functional>
 #include <vector>
 
 #include "softankle/core/types.hpp"
@@ -64,7 +66,16 @@ struct WorkspacePoint {
   bool feasible;
   double margin;  ///< min_i n_i of the unit null vector (negative where infeasible)
 };
-/// Grid over [-range, range]^2 with the given step [rad].
-std::vector<WorkspacePoint> workspace_grid(const Geometry& g, double range_rad, double step_rad);
+/// The most poses workspace_grid() computes: 2001 x 2001, a half-width of at most 1000 steps (about 2 s of
+/// computing; e.g. +-30 deg at 0.03 deg, +-10 deg at 0.01 deg).
+inline constexpr std::uint64_t kMaxWorkspaceGridPoints = 2001ull * 2001ull;
+/// Poses of the grid over [-range, range]^2 with the given step: (2n + 1)^2 with n = floor(range / step), computed
+/// in 64 bits and saturating at UINT64_MAX (a step of 1e-8 deg over 30 deg is 9e19 poses, not 1); 0 unless
+/// range >= 0 and step > 0 are finite.
+std::uint64_t workspace_grid_points(double range_rad, double step_rad) noexcept;
+/// Grid over [-range, range]^2 with the given step [rad], theta outer. Throws std::invalid_argument unless the grid
+/// has 1 to kMaxWorkspaceGridPoints poses. `progress` (if set) gets the fraction done after each row of theta.
+std::vector<WorkspacePoint> workspace_grid(const Geometry& g, double range_rad, double step_rad,
+                                           const std::function<void(double)>& progress = nullptr);
 
 }  // namespace softankle::model
