@@ -1,5 +1,20 @@
 find_package(GTest REQUIRED)
 file(GLOB_RECURSE SOFTANKLE_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
+# The test files whose tests start threads: the loop with its log writer, the status line of a run, the UDP box and
+# client, the experiments' worker pool. The tsan preset (scripts/test.sh --tsan) builds the test binary from these
+# alone and runs them under ThreadSanitizer; a new test file that starts threads joins this list.
+set(SOFTANKLE_THREADED_TEST_SOURCES
+    runtime/lifecycle_test.cpp
+    runtime/log_ring_test.cpp
+    runtime/loop_test.cpp
+    runtime/run_test.cpp
+    runtime/sim_backend_test.cpp
+    runtime/udp_test.cpp
+    experiment/reproduce_test.cpp)
+if(SOFTANKLE_TSAN)
+  list(TRANSFORM SOFTANKLE_THREADED_TEST_SOURCES PREPEND ${CMAKE_CURRENT_SOURCE_DIR}/)
+  set(SOFTANKLE_TEST_SOURCES ${SOFTANKLE_THREADED_TEST_SOURCES})
+endif()
 add_executable(softankle_tests ${SOFTANKLE_TEST_SOURCES} ${CMAKE_CURRENT_SOURCE_DIR}/support/alloc_counter.cpp)
 target_include_directories(softankle_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(softankle_tests PRIVATE softankle GTest::gtest GTest::gtest_main GTest::gmock
