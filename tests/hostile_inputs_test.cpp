@@ -371,6 +371,18 @@ TEST(HostileCli, ANameThatIsNotUtf8IsRefusedBeforeTheRun) {
   fs::remove_all(dir);
 }
 
+// A scenario path that is not UTF-8 used to run the whole session, then fail writing summary.json.
+TEST(HostileCli, AScenarioPathThatIsNotUtf8IsRefusedBeforeTheRun) {
+  const fs::path dir = fresh_dir("latin1-path");
+  const fs::path scenario = dir / "caf\xe9.yaml";
+  write_file(scenario, kShortStepScenario);
+  const Result r = run_cli("simulate " + quote(scenario.string()) + " --quiet --out " + quote((dir / "out").string()));
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("has a path that is not valid UTF-8"), std::string::npos) << r.out;
+  EXPECT_FALSE(fs::exists(dir / "out"));
+  fs::remove_all(dir);
+}
+
 // The grid's size in 64 bits, refused past the documented maximum (a 1e-8 deg step used to give "1 of 1 poses";
 // 0.01 deg over 30 deg ran for minutes).
 TEST(HostileCli, WorkspaceGridPastTheMaximumIsRefused) {

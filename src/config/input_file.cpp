@@ -48,6 +48,10 @@ bool read_input_file(const std::string& path, const std::string& kind, std::size
   };
   // Refuse what is not a regular file before opening it (opening a FIFO may block, a device may have effects), then
   // open without blocking and check the opened file again (the path may have changed in between).
+  // The path is written into the JSON summaries, which hold UTF-8 only: refuse it here, before anything runs.
+  if (invalid_utf8_offset(path) != std::string_view::npos) {
+    return fail("has a path that is not valid UTF-8", "a " + kind + " file whose path is UTF-8 text");
+  }
   struct stat st {};
   if (::stat(path.c_str(), &st) != 0) {
     const int e = errno;

@@ -24,7 +24,7 @@ struct InputFileError {
 };
 
 /// Reads the whole regular file at `path` into *text. Returns false with *error filled (and *text empty) for a
-/// missing or unreadable path, anything but a regular file (symbolic links are followed), or a file larger than
+/// path that is not UTF-8 (paths are written into the JSON summaries), a missing or unreadable path, anything but a regular file (symbolic links are followed), or a file larger than
 /// max_bytes (checked before reading and again while reading, so a file that grows is still refused). `kind`
 /// names the file in error->expected ("YAML": "an existing YAML file", "a regular YAML file", ...).
 bool read_input_file(const std::string& path, const std::string& kind, std::size_t max_bytes, std::string* text,

@@ -63,6 +63,20 @@ TEST(InputFile, RefusesWhatIsNotARegularFileWithoutReadingIt) {
   EXPECT_TRUE(text.empty());
 }
 
+// A path that is not UTF-8 could not be written into summary.json after the run: refused before it.
+TEST(InputFile, RefusesAPathThatIsNotUtf8) {
+  const fs::path p = temp_dir() / "caf\xe9.yaml";
+  std::ofstream(p) << "a: 1\n";
+  std::string text;
+  InputFileError e;
+  EXPECT_FALSE(read_input_file(p, "YAML", 100, &text, &e));
+  EXPECT_EQ(e.what, "has a path that is not valid UTF-8");
+  EXPECT_EQ(e.expected, "a YAML file whose path is UTF-8 text");
+  const fs::path ok = temp_dir() / "caf\xc3\xa9.yaml";
+  std::ofstream(ok) << "a: 1\n";
+  EXPECT_TRUE(read_input_file(ok, "YAML", 100, &text, &e)) << e.what;
+}
+
 TEST(InputFile, RefusesALargeFileFromItsSize) {
   const fs::path p = temp_dir() / "big.csv";
   { std::ofstream(p) << ""; }
