@@ -2,12 +2,15 @@
 #include <fmt/format.h>
 
 #include <cmath>
+#include <cstdint>
 #include <filesystem>
 #include <fstream>
 #include <memory>
 #include <nlohmann/json.hpp>
 
 #include "commands.hpp"
+#include "progress.hpp"
+#include "validators.hpp"
 #include "softankle/config/loader.hpp"
 #include "softankle/experiment/plot.hpp"
 #include "softankle/model/kinematics.hpp"
@@ -85,24 +88,32 @@ int cmd_workspace(const RobotOption& ro, double range_deg, double step_deg, cons
   if (!(step_deg > 0.0 && step_deg <= range_deg)) {
     throw Error(fmt::format("--step-deg {} is outside (0, range = {}]", step_deg, range_deg));
   }
+  const std::uint64_t count = model::workspace_grid_points(deg2rad(range_deg), deg2rad(step_deg));
+  if (count > model::kMaxWorkspaceGridPoints) {
+    throw Error(fmt::format("--step-deg {} over --range-deg {} is a grid of {} poses; at most {} (a half-width "
+                                 "of at most 1000 steps: --step-deg >= {})",
+                                 step_deg, range_deg, count, model::kMaxWorkspaceGridPoints, range_deg / 1000.0));
+  }
   const model::RobotParams robot = ro.load();
-  const auto pts = model::workspace_grid(robot.geometry, deg2rad(range_deg), deg2rad(step_deg));
+  ProgressLine bar("workspace", count < 250000);  // long grids only
+  const auto pts = model::workspace_grid(robot.geometry, deg2rad(range_deg), deg2rad(step_deg),
+                                         [&](double f) { bar.update(f); });
+  bar.done();
   std::size_t feasible = 0;
   double min_margin = 1.0;
+  // The largest square |theta|, |phi| <= k step that is entirely feasible: k below the smallest ring index
+  // max(|i|, |j|) of an infeasible pose, at most the grid's half-width n.
+  const auto n = static_cast<std::int64_t>(std::floor(range_deg / step_deg + 1e-9));
+  std::int64_t first_infeasible_ring = n + 1;
   for (const auto& p : pts) {
     feasible += p.feasible;
     min_margin = std::min(min_margin, p.margin);
-  }
-  // The largest square |theta|, |phi| <= r that is entirely feasible.
-  double inner = 0.0;
-  for (double r = step_deg; r <= range_deg + 1e-9; r += step_deg) {
-    bool all = true;
-    for (const auto& p : pts) {
-      if (std::max(std::abs(rad2deg(p.q[0])), std::abs(rad2deg(p.q[1]))) <= r + 1e-9 && !p.feasible) all = false;
+    if (!p.feasible) {
+      const double ring = std::max(std::abs(p.q[0]), std::abs(p.q[1])) / deg2rad(step_deg);
+      first_infeasible_ring = std::min(first_infeasible_ring, static_cast<std::int64_t>(std::llround(ring)));
     }
-    if (!all) break;
-    inner = r;
   }
+  const double inner = static_cast<double>(std::max<std::int64_t>(first_infeasible_ring - 1, 0)) * step_deg;
   if (!png.empty()) {
     namespace fs = std::filesystem;
     const fs::path data = fs::path(png).replace_extension(".dat");
@@ -157,8 +168,12 @@ void add_model_commands(CLI::App& app, Registry& reg) {
   {
     auto* sub = app.add_subcommand("ik", "inverse kinematics: wire lengths, actuator positions, contractions, Jacobian");
     auto th = std::make_shared<double>(0.0), ph = std::make_shared<double>(0.0);
-    sub->add_option("--theta-deg", *th, "rotation about X (inversion +) [deg]")->required()->check(CLI::Range(-60.0, 60.0));
-    sub->add_option("--phi-deg", *ph, "rotation about Y (plantarflexion +) [deg]")->required()->check(CLI::Range(-60.0, 60.0));
+    sub->add_option("--theta-deg", *th, "rotation about X (inversion +) [deg]")
+        ->check(kFiniteNumber)
+        ->required()->check(CLI::Range(-60.0, 60.0));
+    sub->add_option("--phi-deg", *ph, "rotation about Y (plantarflexion +) [deg]")
+        ->check(kFiniteNumber)
+        ->required()->check(CLI::Range(-60.0, 60.0));
     sub->add_option("--robot", ro->file, "robot configuration (default: config/robot.yaml)");
     sub->add_flag("--json", *json, "print one JSON object");
     reg.on(sub, [=] { return cmd_ik(*ro, *th, *ph, *json); });
@@ -167,6 +182,7 @@ void add_model_commands(CLI::App& app, Registry& reg) {
     auto* sub = app.add_subcommand("fk", "forward kinematics from three actuator positions (Gauss-Newton)");
     auto a = std::make_shared<std::vector<double>>();
     sub->add_option("--actuator-mm", *a, "actuator positions A1 A2 A3, positive when a muscle contracts [mm]")
+        ->check(kFiniteNumber)
         ->required()
         ->expected(3)
         ->check(CLI::Range(-150.0, 150.0));
@@ -178,8 +194,8 @@ void add_model_commands(CLI::App& app, Registry& reg) {
     auto* sub = app.add_subcommand("workspace", "the tension-feasible workspace (pull-only muscles hold any torque)");
     auto range = std::make_shared<double>(30.0), step = std::make_shared<double>(1.0);
     auto png = std::make_shared<std::string>();
-    sub->add_option("--range-deg", *range, "half-width of the grid [deg] (default 30)");
-    sub->add_option("--step-deg", *step, "grid step [deg] (default 1)");
+    sub->add_option("--range-deg", *range, "half-width of the grid [deg] (default 30)")->check(kFiniteNumber);
+    sub->add_option("--step-deg", *step, "grid step [deg] (default 1)")->check(kFiniteNumber);
     sub->add_option("--png", *png, "draw the feasibility margin into this PNG file");
     sub->add_option("--robot", ro->file, "robot configuration (default: config/robot.yaml)");
     sub->add_flag("--json", *json, "print one JSON object");

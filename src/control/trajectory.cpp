@@ -1,5 +1,7 @@
 #include "softankle/control/trajectory.hpp"
 
+#include "softankle/core/input_file.hpp"
+
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -632,13 +634,12 @@ void check_options(const CsvOptions& o) {
 
 Trajectory Trajectory::from_csv(const std::string& path, const model::RangeOfMotion& rom,
                                 const CsvOptions& options) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in)
-    throw Error(Problem{path, "", "", "a readable CSV file", 0, "cannot open the file"});
-  std::ostringstream text;
-  text << in.rdbuf();
-  if (in.bad()) throw Error(Problem{path, "", "", "a readable CSV file", 0, "read error"});
-  return from_csv_text(text.str(), path, rom, options);
+  std::string text;
+  InputFileError error;
+  if (!read_input_file(path, "CSV", kMaxCsvFileBytes, &text, &error)) {
+    throw Error(Problem{path, "", "", error.expected, 0, error.what});
+  }
+  return from_csv_text(text, path, rom, options);
 }
 
 Trajectory Trajectory::from_csv_text(std::string_view text, std::string_view name, const model::RangeOfMotion& rom,
@@ -646,6 +647,9 @@ Trajectory Trajectory::from_csv_text(std::string_view text, std::string_view nam
   check_options(options);
   const std::string file(name);
   CsvProblems pr(file);
+  if (const std::size_t bad = invalid_utf8_offset(text); bad != std::string_view::npos) {
+    throw Error(Problem{file, "", "", "a file of UTF-8 text", 0, describe_invalid_utf8(text, bad)});
+  }
   if (text.substr(0, 3) == "\xEF\xBB\xBF") text.remove_prefix(3);  // UTF-8 byte order mark
 
   // --- lines: blank lines and lines starting with '#' are skipped; rows are 1-based line numbers
