@@ -32,6 +32,8 @@ find_package(Threads REQUIRED)
 # it ships a pkg-config file, no CMake package.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(SODIUM REQUIRED IMPORTED_TARGET libsodium>=1.0.18)
+# FFTW (Debian: libfftw3-dev) for the chattering index's spectra.
+pkg_check_modules(FFTW REQUIRED IMPORTED_TARGET fftw3>=3.3)
 
 add_library(softankle_warnings INTERFACE)
 target_compile_options(softankle_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
@@ -83,7 +85,7 @@ target_compile_definitions(softankle_core PUBLIC EIGEN_MPL2_ONLY)
 target_link_libraries(softankle_control PRIVATE fmt::fmt)
 target_link_libraries(softankle_runtime PRIVATE nlohmann_json::nlohmann_json fmt::fmt PkgConfig::SODIUM)
 target_link_libraries(softankle_config PRIVATE yaml-cpp fmt::fmt)
-target_link_libraries(softankle_experiment PRIVATE nlohmann_json::nlohmann_json fmt::fmt)
+target_link_libraries(softankle_experiment PRIVATE nlohmann_json::nlohmann_json fmt::fmt PkgConfig::FFTW)
 # The whole library: softankle::softankle.
 add_library(softankle INTERFACE)
 add_library(softankle::softankle ALIAS softankle)

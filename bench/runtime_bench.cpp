@@ -143,7 +143,7 @@ static void BM_CycleCompute_Sim(benchmark::State& st) {
 BENCHMARK(BM_CycleCompute_Sim)->Unit(benchmark::kMicrosecond);
 
 // The supervisor's check of one cycle, on the inputs of a real run (subject 1 on the paper's sine under
-// abs-smc-bounded, replayed in a ring of 4000 cycles): every rule evaluated, the command limited.
+// abs-smc-bounded, one period of the sine replayed over and over): every rule evaluated, the command limited.
 static void BM_SupervisorCheck(benchmark::State& st) {
   const sim::RunSetup setup = bench_setup();
   const control::Trajectory traj = bench_trajectory();
@@ -156,7 +156,7 @@ static void BM_SupervisorCheck(benchmark::State& st) {
     double t;
   };
   std::vector<Input> inputs;
-  inputs.reserve(4000);
+  inputs.reserve(10000);
   {  // record what the loop gave its supervisor in 4 s of a run after the approach
     runtime::SimulatedClock clock;
     runtime::SimBackend hw(setup, clock);
@@ -166,11 +166,11 @@ static void BM_SupervisorCheck(benchmark::State& st) {
     control::ControlOutput out;
     hw.read(&m);
     controller->reset(m);
-    for (int k = 0; k < 7000; ++k) {
+    for (int k = 0; k < 12000; ++k) {
       const double t = k * 1e-3;
       const control::Reference ref = traj.evaluate(t);
       controller->step(m, ref, 1e-3, &out);
-      if (k >= 3000) inputs.push_back({m, ref, out, t});
+      if (k >= 2000) inputs.push_back({m, ref, out, t});  // 10 s after the approach: one period of the sine
       hw.write(out.command);
       clock.sleep_until_ns(static_cast<std::int64_t>(k + 1) * 1'000'000);
       hw.read(&m);
@@ -181,13 +181,25 @@ static void BM_SupervisorCheck(benchmark::State& st) {
   runtime::SupervisorReport rep;
   std::size_t i = 0;
   double t_offset = 0.0;
+  std::uint64_t seq_offset = 0;
+  Measurements m;
   for (auto _ : st) {
     const Input& in = inputs[i];
-    const runtime::SupervisorInput si{in.meas, in.ref, in.ctrl, in.t + t_offset, 1e-3, false, true, 0};
+    m = in.meas;
+    m.t_s += t_offset;
+    m.sequence += seq_offset;
+    const runtime::SupervisorInput si{m, in.ref, in.ctrl, in.t + t_offset, 1e-3, false, true, 0};
     benchmark::DoNotOptimize(sup.check(si, &rep));
-    if (++i == inputs.size()) {  // around again: the same inputs, later
-      i = 0;
-      t_offset += 4.0;
+    if (++i == inputs.size()) {  // around again: the same inputs, later, from a fresh history (the loop's end and
+      i = 0;                     // start differ by the tracking error and the noise, which would be a spike)
+      t_offset += 10.0;
+      seq_offset += inputs.size();
+      st.PauseTiming();
+      m = inputs.front().meas;
+      m.t_s += t_offset;
+      m.sequence += seq_offset;
+      sup.reset(m);
+      st.ResumeTiming();
     }
   }
   st.SetLabel(label + (sup.state() != runtime::SafetyState::kOk ? std::string(", fault: ") + sup.fault_text() : ""));

@@ -5,7 +5,9 @@
 #include <algorithm>
 #include <cmath>
 #include <Eigen/Dense>
-#include <complex>
+#include <fftw3.h>
+
+#include <mutex>
 #include <limits>
 
 namespace softankle::experiment {
@@ -15,29 +17,10 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 bool in_window(double t, double from_s, double to_s) { return t >= from_s && t < to_s; }
 
-// In-place iterative radix-2 FFT; a.size() must be a power of two.
-void fft(std::vector<std::complex<double>>& a) {
-  const std::size_t n = a.size();
-  for (std::size_t i = 1, j = 0; i < n; ++i) {
-    std::size_t bit = n >> 1;
-    for (; (j & bit) != 0; bit >>= 1) j ^= bit;
-    j ^= bit;
-    if (i < j) std::swap(a[i], a[j]);
-  }
-  for (std::size_t len = 2; len <= n; len <<= 1) {
-    const double ang = -2.0 * kPi / static_cast<double>(len);
-    const std::complex<double> wl(std::cos(ang), std::sin(ang));
-    for (std::size_t i = 0; i < n; i += len) {
-      std::complex<double> w(1.0, 0.0);
-      for (std::size_t k = 0; k < len / 2; ++k) {
-        const std::complex<double> u = a[i + k];
-        const std::complex<double> v = a[i + k + len / 2] * w;
-        a[i + k] = u + v;
-        a[i + k + len / 2] = u - v;
-        w *= wl;
-      }
-    }
-  }
+// FFTW's planner is not thread-safe (the experiments run in parallel); executing a plan is.
+std::mutex& fftw_planner_mutex() {
+  static std::mutex m;
+  return m;
 }
 
 double mean_of(std::span<const double> x) {
@@ -271,21 +254,37 @@ double high_frequency_power(std::span<const double> x, double dt_s, double cutof
   std::size_t m = 1;
   while (m < n) m <<= 1;
   const double mu = mean_of(x);
-  std::vector<std::complex<double>> a(m, {0.0, 0.0});
+  // The Hann-windowed signal, zero-padded to m, through FFTW's real-input transform (bins 0 .. m/2).
+  double* in = fftw_alloc_real(m);
+  fftw_complex* out = fftw_alloc_complex(m / 2 + 1);
+  fftw_plan plan = nullptr;
+  {
+    std::lock_guard<std::mutex> lock(fftw_planner_mutex());
+    plan = fftw_plan_dft_r2c_1d(static_cast<int>(m), in, out, FFTW_ESTIMATE);
+  }
   double sum_w2 = 0.0;
   for (std::size_t k = 0; k < n; ++k) {
     const double w = 0.5 - 0.5 * std::cos(2.0 * kPi * (static_cast<double>(k) + 0.5) / static_cast<double>(n));
-    a[k] = {(x[k] - mu) * w, 0.0};
+    in[k] = (x[k] - mu) * w;
     sum_w2 += w * w;
   }
-  fft(a);
-  // Parseval: sum_k |X_k|^2 = m sum_n |x_n w_n|^2; mean power of x ~ sum |x w|^2 / sum w^2.
+  std::fill(in + n, in + m, 0.0);
+  fftw_execute(plan);
+  // Parseval: sum over all m bins |X_k|^2 = m sum_n |x_n w_n|^2; mean power of x ~ sum |x w|^2 / sum w^2. The
+  // bins above m/2 mirror those below: each bin 1 .. m/2-1 counts twice, the Nyquist bin once.
   const double df = 1.0 / (static_cast<double>(m) * dt_s);
   double p = 0.0;
-  for (std::size_t k = 1; k < m; ++k) {
-    const std::size_t kk = k <= m / 2 ? k : m - k;  // frequency index of bin k (both halves)
-    if (static_cast<double>(kk) * df > cutoff_hz) p += std::norm(a[k]);
+  for (std::size_t k = 1; k <= m / 2; ++k) {
+    if (!(static_cast<double>(k) * df > cutoff_hz)) continue;
+    const double power = out[k][0] * out[k][0] + out[k][1] * out[k][1];
+    p += k == m / 2 ? power : 2.0 * power;
   }
+  {
+    std::lock_guard<std::mutex> lock(fftw_planner_mutex());
+    fftw_destroy_plan(plan);
+  }
+  fftw_free(out);
+  fftw_free(in);
   return p / (static_cast<double>(m) * sum_w2);
 }
 

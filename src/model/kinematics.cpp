@@ -43,9 +43,20 @@ Eigen::Matrix<double, 3, 2> angular_velocity_map(const Vec2& q) {
 }
 
 void wire_lengths_and_jacobian(const Geometry& g, const Vec2& q, Vec3* lengths, Mat32* jacobian) {
-  const Mat3 R = rotation(q);
+  // R and its derivatives (rotation(), rotation_derivatives()) from one evaluation of the four functions.
+  const double ct = std::cos(q[0]), st = std::sin(q[0]);
+  const double cp = std::cos(q[1]), sp = std::sin(q[1]);
+  Mat3 R;
+  R << cp, sp * st, sp * ct,  //
+      0.0, ct, -st,           //
+      -sp, cp * st, cp * ct;
   Mat3 dRt, dRp;
-  if (jacobian != nullptr) rotation_derivatives(q, &dRt, &dRp);
+  dRt << 0.0, sp * ct, -sp * st,  //
+      0.0, -st, -ct,              //
+      0.0, cp * ct, -cp * st;
+  dRp << -sp, cp * st, cp * ct,  //
+      0.0, 0.0, 0.0,             //
+      -cp, -sp * st, -sp * ct;
   for (int i = 0; i < 3; ++i) {
     const auto& b = g.b_moving[static_cast<std::size_t>(i)];
     const Vec3 L = R * b + g.P - g.B_fixed[static_cast<std::size_t>(i)];
@@ -93,8 +104,13 @@ ActuatorState actuator_state(const Geometry& g, const MuscleParams& m, const Vec
 }
 
 FkResult forward_kinematics(const Geometry& g, const Vec3& actuator_m, const FkOptions& opt) {
+  return forward_kinematics(g, home_lengths(g), actuator_m, opt);
+}
+
+FkResult forward_kinematics(const Geometry& g, const Vec3& home_lengths_m, const Vec3& actuator_m,
+                            const FkOptions& opt) {
   FkResult r;
-  const Vec3 target = home_lengths(g) - actuator_m;
+  const Vec3 target = home_lengths_m - actuator_m;
   Vec2 q = opt.initial_guess;
   Vec3 l;
   Mat32 J;
@@ -105,16 +121,21 @@ FkResult forward_kinematics(const Geometry& g, const Vec3& actuator_m, const FkO
     residual = res.norm();
     r.iterations = it;
     if (!std::isfinite(residual)) break;
-    // Gauss-Newton step with a small Levenberg damping for robustness far from the solution.
-    const Mat2 JtJ = J.transpose() * J + 1e-12 * Mat2::Identity();
-    Vec2 dq = -JtJ.ldlt().solve(J.transpose() * res);
+    // Gauss-Newton step with a small Levenberg damping for robustness far from the solution: the 2x2 normal
+    // equations (symmetric positive definite with the damping) solved in closed form.
+    const double a = J.col(0).squaredNorm() + 1e-12, b = J.col(0).dot(J.col(1)), c = J.col(1).squaredNorm() + 1e-12;
+    const Vec2 grad = J.transpose() * res;
+    const double det = a * c - b * b;
+    Vec2 dq(-(c * grad[0] - b * grad[1]) / det, -(a * grad[1] - b * grad[0]) / det);
+    if (!dq.allFinite()) break;
     // Limit a step to 0.2 rad so that a far start cannot jump across the branch.
     const double n = dq.norm();
     if (n > 0.2) dq *= 0.2 / n;
     q += dq;
-    if ((J * dq).norm() < opt.tolerance_m) {
-      wire_lengths_and_jacobian(g, q, &l, nullptr);
-      residual = (l - target).norm();
+    const Vec3 change = J * dq;
+    if (change.norm() < opt.tolerance_m) {
+      // Converged: the residual after this step is res + J dq to second order in a step below the tolerance.
+      residual = (res + change).norm();
       break;
     }
   }

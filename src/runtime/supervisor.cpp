@@ -161,7 +161,8 @@ const SupervisorConfig& checked(const SupervisorConfig& c) {
 }
 }  // namespace
 
-Supervisor::Supervisor(const SupervisorConfig& cfg) : cfg_(checked(cfg)) {
+Supervisor::Supervisor(const SupervisorConfig& cfg)
+    : cfg_(checked(cfg)), home_lengths_(model::home_lengths(cfg_.robot.geometry)) {
   q_lo_ = cfg_.rom.lower() + Vec2::Constant(cfg_.angle_margin_rad);
   q_hi_ = cfg_.rom.upper() - Vec2::Constant(cfg_.angle_margin_rad);
   v_cmd_max_ = model::valve_voltage_from_pressure(cfg_.robot.valve, cfg_.pressure_command_max_pa);
@@ -208,7 +209,7 @@ void Supervisor::reset(const Measurements& first) noexcept {
     last_out_[i] = p0 > 0.0 ? std::min(model::valve_voltage_from_pressure(cfg_.robot.valve, p0), v_cmd_max_) : 0.0;
   }
   // Stuck detection starts from the first values and witnesses.
-  const Vec3 x_ik = model::home_lengths(cfg_.robot.geometry) - model::wire_lengths(cfg_.robot.geometry, fk_q_);
+  const Vec3 x_ik = home_lengths_ - model::wire_lengths(cfg_.robot.geometry, fk_q_);
   const double values[kStuckChannels] = {first.angles_rad[0],  first.angles_rad[1],  first.actuator_m[0],
                                          first.actuator_m[1],  first.actuator_m[2],  first.pressure_pa[0],
                                          first.pressure_pa[1], first.pressure_pa[2], first.torque_nm[0],
@@ -265,8 +266,9 @@ void Supervisor::evaluate_measurement(const Measurements& m, Trip* first) noexce
   // Forward kinematics of the displacement transducers, warm-started from the last solution.
   model::FkOptions opt;
   opt.max_residual_m = cfg_.fk_residual_limit_m;
+  opt.tolerance_m = 1e-8;  // 10 nm of wire, 1e-7 rad: far below the rules' limits (a degree and more)
   opt.initial_guess = fk_ok_ ? fk_q_ : m.angles_rad;
-  const model::FkResult fk = model::forward_kinematics(rp.geometry, m.actuator_m, opt);
+  const model::FkResult fk = model::forward_kinematics(rp.geometry, home_lengths_, m.actuator_m, opt);
   fk_ok_ = fk.converged;
   if (fk_ok_) fk_q_ = fk.q;
 
@@ -295,7 +297,7 @@ void Supervisor::evaluate_measurement(const Measurements& m, Trip* first) noexce
   // Stuck: bit-identical while an independent witness moved (robust to quantisation: a still platform whose
   // readings sit on one code does not move its witness either).
   {
-    const Vec3 x_ik = model::home_lengths(rp.geometry) - model::wire_lengths(rp.geometry, m.angles_rad);
+    const Vec3 x_ik = home_lengths_ - model::wire_lengths(rp.geometry, m.angles_rad);
     const double values[kStuckChannels] = {m.angles_rad[0],  m.angles_rad[1],  m.actuator_m[0], m.actuator_m[1],
                                            m.actuator_m[2],  m.pressure_pa[0], m.pressure_pa[1], m.pressure_pa[2],
                                            m.torque_nm[0],   m.torque_nm[1]};

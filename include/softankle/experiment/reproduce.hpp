@@ -183,7 +183,7 @@ struct ReproduceOptions {
   unsigned jobs = 0;                    ///< worker threads; 0: the available cores
   bool write_logs = true;               ///< every run's CSV log under logs/
   bool figures = true;                  ///< PNG figures under figures/ (needs gnuplot; a warning otherwise)
-  int decimation = 10;                  ///< keep every n-th period for the figures (the zoom keeps every one)
+  int decimation = 20;                  ///< keep every n-th period for the figures (the zoom keeps every one)
   std::string json_path;                ///< also write summary.json here ("" = no)
   std::vector<double> sweep_frequencies_hz;  ///< non-empty: also sweep the sine without subject over these
   double breakdown_me_pct = 25.0;       ///< sweep: tracking breaks down above this worst-axis ME %

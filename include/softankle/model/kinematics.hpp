@@ -54,6 +54,9 @@ struct FkOptions {
 /// Forward kinematics from three actuator positions x_i [m]: Gauss-Newton (damped) on the least-squares length
 /// residual. Allocation-free. `converged` is false when the residual stays above max_residual_m.
 FkResult forward_kinematics(const Geometry& g, const Vec3& actuator_m, const FkOptions& opt = {});
+/// The same with the home lengths given (home_lengths(g), for a caller that solves every period).
+FkResult forward_kinematics(const Geometry& g, const Vec3& home_lengths_m, const Vec3& actuator_m,
+                            const FkOptions& opt);
 
 /// A unit vector n with J^T n = 0 (the internal force direction), sign chosen so that sum(n) > 0.
 Vec3 null_vector(const Mat32& J);

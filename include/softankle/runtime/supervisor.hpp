@@ -244,6 +244,7 @@ class Supervisor {
   void update_valve_model(const Vec3& voltage, bool vent, double dt) noexcept;
 
   SupervisorConfig cfg_;
+  Vec3 home_lengths_ = Vec3::Zero();                // wire lengths at the home pose [m]
   Vec2 q_lo_ = Vec2::Zero(), q_hi_ = Vec2::Zero();  // angle limits [rad]
   double v_cmd_max_ = 0.0;                          // voltage of pressure_command_max_pa [V]
 
