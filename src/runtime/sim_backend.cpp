@@ -43,9 +43,9 @@ bool SimBackend::on_acknowledge(std::string* error) {
 }
 
 void SimBackend::step_plant() noexcept {
-  sim::PlantState& ps = plant_->mutable_state();
-  sim::apply_scenario_events(scenario_, static_cast<double>(steps_) * period_s_, period_s_, &ps);
-  plant_->step(held_);
+  sim::Plant& plant = *plant_;  // the one place the simulated robot advances (docs/architecture.md)
+  sim::apply_scenario_events(scenario_, static_cast<double>(steps_) * period_s_, period_s_, &plant.mutable_state());
+  plant.step(held_);
   ++steps_;
 }
 
