@@ -1,5 +1,5 @@
 // libFuzzer harness: the bytes as a controller file (config/controllers/*.yaml), through load_controller_config()
-// and gains_check(). A refused file is a ConfigError; anything else escaping, a crash or a sanitizer report is a
+// and gains_check(). A refused file is a softankle::Error; anything else escaping, a crash or a sanitizer report is a
 // finding.
 #include <cstddef>
 #include <cstdint>

@@ -1,4 +1,4 @@
-// libFuzzer harness: the bytes as a scenario file, through load_scenario(). A refused file is a ConfigError;
+// libFuzzer harness: the bytes as a scenario file, through load_scenario(). A refused file is a softankle::Error;
 // anything else escaping, a crash or a sanitizer report is a finding.
 #include <cstddef>
 #include <cstdint>

@@ -1,5 +1,5 @@
 // libFuzzer harness: the bytes as config/subjects.yaml, through the loader (file checks, YAML, every key's range).
-// A refused file is a ConfigError; anything else escaping the loader, a crash or a sanitizer report is a finding.
+// A refused file is a softankle::Error; anything else escaping the loader, a crash or a sanitizer report is a finding.
 #include <cstddef>
 #include <cstdint>
 

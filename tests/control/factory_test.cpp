@@ -155,7 +155,7 @@ TEST(Factory, ValuesAndUnitsAreReadFromTheFile) {
   EXPECT_EQ(c.pid.observer.xi2, Vec2(0.1, 0.1));
 }
 
-TEST(Factory, AGainViolatingEq47IsAConfigErrorNamingTheGain) {
+TEST(Factory, AGainViolatingEq47IsAnErrorNamingTheGain) {
   // h (c1 + k1) - 1/4 = 0.02 * (4 + 6) - 0.25 < 0 on theta.
   const std::string path = temp_file(edited("bs-smc", "h", "[0.02, 5.0]"), "det");
   try {
