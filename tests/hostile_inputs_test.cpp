@@ -313,9 +313,6 @@ TEST_P(HostileFileTest, ExitsTwoWithAMessageAndWritesNothing) {
   const auto [ti, hi] = GetParam();
   const Target t = targets()[ti];
   const Hostile h = hostile_classes()[hi];
-  if (h.yaml_only && t.csv) {
-    GTEST_SKIP() << "a YAML-only class";
-  }
   const fs::path dir = fresh_dir(t.name + "-" + h.name);
   const fs::path f = t.file_in(dir);
   h.make(f, t.valid(), t.csv);
@@ -334,9 +331,18 @@ TEST_P(HostileFileTest, ExitsTwoWithAMessageAndWritesNothing) {
   fs::remove_all(dir);
 }
 
-INSTANTIATE_TEST_SUITE_P(Hostile, HostileFileTest,
-                         ::testing::Combine(::testing::Range<std::size_t>(0, targets().size()),
-                                            ::testing::Range<std::size_t>(0, hostile_classes().size())),
+// Every target with every class that applies to it (the YAML-only classes not on the CSV targets).
+std::vector<std::tuple<std::size_t, std::size_t>> applicable_pairs() {
+  std::vector<std::tuple<std::size_t, std::size_t>> v;
+  for (std::size_t ti = 0; ti < targets().size(); ++ti) {
+    for (std::size_t hi = 0; hi < hostile_classes().size(); ++hi) {
+      if (!(hostile_classes()[hi].yaml_only && targets()[ti].csv)) v.emplace_back(ti, hi);
+    }
+  }
+  return v;
+}
+
+INSTANTIATE_TEST_SUITE_P(Hostile, HostileFileTest, ::testing::ValuesIn(applicable_pairs()),
                          [](const ::testing::TestParamInfo<std::tuple<std::size_t, std::size_t>>& i) {
                            return targets()[std::get<0>(i.param)].name + "_" +
                                   hostile_classes()[std::get<1>(i.param)].name;
