@@ -1,72 +1,22 @@
 #include "softankle/control/trajectory.hpp"
 
-#include "softankle/core/input_file.hpp"
+#include "trajectory_checks.hpp"
 
 #include <fmt/format.h>
 
 #include <algorithm>
-#include <charconv>
 #include <cmath>
-#include <fstream>
 #include <limits>
-#include <sstream>
 #include <type_traits>
 #include <utility>
 #include <variant>
 
 namespace softankle::control {
 
-// ---------------------------------------------------------------------------------------------------------------
-// Errors
-
-// ---------------------------------------------------------------------------------------------------------------
-// Helpers
-
-namespace {
-
-/// Short number for messages: up to 6 significant digits.
-std::string num(double x) { return fmt::format("{:.6g}", x); }
-std::string deg(double rad) { return num(rad2deg(rad)); }
-std::string pose_deg(const Vec2& q) { return fmt::format("({}, {}) deg", deg(q[0]), deg(q[1])); }
-
-constexpr const char* kAxisName[2] = {"theta", "phi"};
-
-/// Collects parameter problems and throws them together.
-class Problems {
- public:
-  explicit Problems(std::string prefix) : prefix_(std::move(prefix)) {}
-  void add(const std::string& field, const std::string& value, const std::string& issue,
-           const std::string& expected) {
-    list_.push_back({"", prefix_ + field, value, expected, 0, issue});
-  }
-  /// x finite and (x > 0 if positive, x >= 0 if non_negative).
-  void finite(const std::string& field, double x, const char* unit) {
-    if (!std::isfinite(x)) add(field, num(x), "not a finite number", fmt::format("a finite number [{}]", unit));
-  }
-  void positive(const std::string& field, double x, const char* unit) {
-    if (!(x > 0.0 && std::isfinite(x)))
-      add(field, num(x), "must be positive and finite", fmt::format("a finite number > 0 [{}]", unit));
-  }
-  void non_negative(const std::string& field, double x, const char* unit) {
-    if (!(x >= 0.0 && std::isfinite(x)))
-      add(field, num(x), "must be non-negative and finite", fmt::format("a finite number >= 0 [{}]", unit));
-  }
-  void finite2(const std::string& field, const Vec2& v, const char* unit) {
-    for (int i = 0; i < 2; ++i) finite(fmt::format("{}[{}]", field, i), v[i], unit);
-  }
-  void non_negative2(const std::string& field, const Vec2& v, const char* unit) {
-    for (int i = 0; i < 2; ++i) non_negative(fmt::format("{}[{}]", field, i), v[i], unit);
-  }
-  void throw_if_any() {
-    if (!list_.empty()) throw Error(std::move(list_));
-  }
-
- private:
-  std::string prefix_;
-  std::vector<Problem> list_;
-};
-
-}  // namespace
+using detail::deg;
+using detail::kAxisName;
+using detail::num;
+using detail::pose_deg;
 
 // ---------------------------------------------------------------------------------------------------------------
 // Kinds
@@ -196,10 +146,7 @@ struct Trajectory::Samples {
 Trajectory::Trajectory() = default;
 
 Trajectory Trajectory::hold(const HoldParams& p) {
-  Problems pr("HoldParams.");
-  pr.finite2("q_rad", p.q_rad, "rad");
-  pr.positive("duration_s", p.duration_s, "s");
-  pr.throw_if_any();
+  detail::check_params(p);
   Trajectory tr;
   tr.kind_ = TrajectoryKind::kHold;
   tr.q0_ = tr.q1_ = p.q_rad;
@@ -208,14 +155,7 @@ Trajectory Trajectory::hold(const HoldParams& p) {
 }
 
 Trajectory Trajectory::step(const StepParams& p) {
-  Problems pr("StepParams.");
-  pr.finite2("q0_rad", p.q0_rad, "rad");
-  pr.finite2("q1_rad", p.q1_rad, "rad");
-  pr.positive("duration_s", p.duration_s, "s");
-  if (!(0.0 <= p.t_step_s && p.t_step_s <= p.duration_s))
-    pr.add("t_step_s", num(p.t_step_s), "the step must lie within the trajectory",
-           fmt::format("a time in [0, duration_s = {}] s", num(p.duration_s)));
-  pr.throw_if_any();
+  detail::check_params(p);
   Trajectory tr;
   tr.kind_ = TrajectoryKind::kStep;
   tr.q0_ = p.q0_rad;
@@ -238,39 +178,13 @@ Trajectory Trajectory::sine_family(TrajectoryKind kind, const Vec2& amp, const V
 }
 
 Trajectory Trajectory::sine(const SineParams& p) {
-  Problems pr("SineParams.");
-  pr.finite2("amplitude_rad", p.amplitude_rad, "rad");
-  pr.non_negative2("frequency_hz", p.frequency_hz, "Hz");
-  pr.finite2("phase_rad", p.phase_rad, "rad");
-  pr.finite2("offset_rad", p.offset_rad, "rad");
-  pr.positive("duration_s", p.duration_s, "s");
-  pr.throw_if_any();
+  detail::check_params(p);
   return sine_family(TrajectoryKind::kSine, p.amplitude_rad, p.frequency_hz, p.phase_rad, p.offset_rad,
                      p.duration_s);
 }
 
-namespace {
-void check_paper(const PaperSineParams& p, const char* prefix) {
-  Problems pr(prefix);
-  pr.finite("amplitude_rad", p.amplitude_rad, "rad");
-  pr.positive("frequency_hz", p.frequency_hz, "Hz");
-  pr.positive("duration_s", p.duration_s, "s");
-  pr.throw_if_any();
-}
-void check_axis_exercise(const AxisExerciseParams& p) {
-  Problems pr("AxisExerciseParams.");
-  pr.finite("centre_rad", p.centre_rad, "rad");
-  pr.non_negative("amplitude_rad", p.amplitude_rad, "rad");
-  pr.positive("frequency_hz", p.frequency_hz, "Hz");
-  pr.finite("phase_rad", p.phase_rad, "rad");
-  pr.finite("other_axis_rad", p.other_axis_rad, "rad");
-  pr.positive("duration_s", p.duration_s, "s");
-  pr.throw_if_any();
-}
-}  // namespace
-
 Trajectory Trajectory::paper_sine(const PaperSineParams& p) {
-  check_paper(p, "PaperSineParams.");
+  detail::check_params(p);
   const double a = p.amplitude_rad;
   const double f = p.frequency_hz;
   return sine_family(TrajectoryKind::kPaperSine, Vec2(a, a), Vec2(f, f), Vec2(0.0, kPi / 2.0), Vec2::Zero(),
@@ -278,34 +192,28 @@ Trajectory Trajectory::paper_sine(const PaperSineParams& p) {
 }
 
 Trajectory Trajectory::disturbance_sine(const PaperSineParams& p) {
-  check_paper(p, "PaperSineParams.");
+  detail::check_params(p);
   const double f = p.frequency_hz;
   return sine_family(TrajectoryKind::kDisturbanceSine, Vec2(0.0, p.amplitude_rad), Vec2(f, f),
                      Vec2(0.0, kPi / 2.0), Vec2::Zero(), p.duration_s);
 }
 
 Trajectory Trajectory::dorsi_plantarflexion(const AxisExerciseParams& p) {
-  check_axis_exercise(p);
+  detail::check_params(p);
   const double f = p.frequency_hz;
   return sine_family(TrajectoryKind::kDorsiPlantarflexion, Vec2(0.0, p.amplitude_rad), Vec2(f, f),
                      Vec2(0.0, p.phase_rad), Vec2(p.other_axis_rad, p.centre_rad), p.duration_s);
 }
 
 Trajectory Trajectory::inversion_eversion(const AxisExerciseParams& p) {
-  check_axis_exercise(p);
+  detail::check_params(p);
   const double f = p.frequency_hz;
   return sine_family(TrajectoryKind::kInversionEversion, Vec2(p.amplitude_rad, 0.0), Vec2(f, f),
                      Vec2(p.phase_rad, 0.0), Vec2(p.centre_rad, p.other_axis_rad), p.duration_s);
 }
 
 Trajectory Trajectory::circumduction(const CircumductionParams& p) {
-  Problems pr("CircumductionParams.");
-  pr.finite2("centre_rad", p.centre_rad, "rad");
-  pr.non_negative2("radius_rad", p.radius_rad, "rad");
-  pr.positive("frequency_hz", p.frequency_hz, "Hz");
-  pr.finite("phase_rad", p.phase_rad, "rad");
-  pr.positive("duration_s", p.duration_s, "s");
-  pr.throw_if_any();
+  detail::check_params(p);
   const double s = p.reverse ? -1.0 : 1.0;
   const double f = p.frequency_hz;
   return sine_family(TrajectoryKind::kCircumduction, Vec2(s * p.radius_rad[0], p.radius_rad[1]), Vec2(f, f),
@@ -318,21 +226,7 @@ Trajectory Trajectory::from_samples(std::vector<double> t_s, std::vector<Vec2> q
 
 Trajectory Trajectory::sampled(std::vector<double> t_s, std::vector<Vec2> q_rad, Interpolation interpolation,
                                std::string source) {
-  Problems pr("samples.");
-  if (t_s.size() != q_rad.size())
-    pr.add("size", fmt::format("{} times, {} poses", t_s.size(), q_rad.size()), "sizes differ",
-           "as many poses as times");
-  if (t_s.size() < 2) pr.add("size", fmt::format("{}", t_s.size()), "too few samples", "at least 2 samples");
-  pr.throw_if_any();
-  for (std::size_t i = 0; i < t_s.size(); ++i) {
-    if (!std::isfinite(t_s[i])) pr.add(fmt::format("t_s[{}]", i), num(t_s[i]), "not finite", "a finite time [s]");
-    if (!q_rad[i].allFinite())
-      pr.add(fmt::format("q_rad[{}]", i), pose_deg(q_rad[i]), "not finite", "finite angles [rad]");
-    if (i > 0 && !(t_s[i] > t_s[i - 1]))
-      pr.add(fmt::format("t_s[{}]", i), num(t_s[i]), "time not strictly increasing",
-             fmt::format("a time > t_s[{}] = {} s", i - 1, num(t_s[i - 1])));
-  }
-  pr.throw_if_any();
+  detail::check_samples(t_s, q_rad);
 
   auto s = std::make_shared<Samples>();
   const double t0 = t_s.front();
@@ -371,10 +265,7 @@ Reference blend_from_rest(const Vec2& start, const Reference& target, double ela
 }
 
 Trajectory Trajectory::with_approach(const Vec2& start_rad, double T_approach_s) const {
-  Problems pr("approach.");
-  pr.finite2("start_rad", start_rad, "rad");
-  pr.non_negative("T_approach_s", T_approach_s, "s");
-  pr.throw_if_any();
+  detail::check_approach(start_rad, T_approach_s);
   Trajectory tr = *this;
   tr.approach_s_ = T_approach_s;
   tr.approach_start_ = start_rad;
@@ -538,466 +429,5 @@ std::string Trajectory::describe() const {
   return d;
 }
 
-// ---------------------------------------------------------------------------------------------------------------
-// CSV
-
-namespace {
-
-constexpr const char* kColumns[3] = {"t_s", "theta_deg", "phi_deg"};
-
-std::string_view trim(std::string_view s) {
-  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r')) s.remove_suffix(1);
-  return s;
-}
-
-std::vector<std::string_view> split_cells(std::string_view line) {
-  std::vector<std::string_view> cells;
-  std::size_t start = 0;
-  while (true) {
-    const std::size_t comma = line.find(',', start);
-    if (comma == std::string_view::npos) {
-      cells.push_back(trim(line.substr(start)));
-      break;
-    }
-    cells.push_back(trim(line.substr(start, comma - start)));
-    start = comma + 1;
-  }
-  return cells;
-}
-
-enum class ParseResult { kOk, kNotANumber, kNotFinite };
-
-ParseResult parse_number(std::string_view s, double* out) {
-  if (!s.empty() && s.front() == '+') s.remove_prefix(1);
-  if (s.empty()) return ParseResult::kNotANumber;
-  double v = 0.0;
-  const auto res = std::from_chars(s.data(), s.data() + s.size(), v, std::chars_format::general);
-  if (res.ec == std::errc::result_out_of_range) return ParseResult::kNotFinite;
-  if (res.ec != std::errc() || res.ptr != s.data() + s.size()) return ParseResult::kNotANumber;
-  if (!std::isfinite(v)) return ParseResult::kNotFinite;
-  *out = v;
-  return ParseResult::kOk;
-}
-
-constexpr std::size_t kMaxStoredProblems = 200;  // problems kept from one file (the rest counted)
-
-struct CsvRow {
-  int line = 0;
-  bool ok = false;
-  std::size_t data_index = 0;  // position among the data rows (adjacent rows differ by 1)
-  double t = 0.0;              // [s]
-  double q_deg[2] = {0.0, 0.0};
-  std::string text[3];         // the three cells as written
-};
-
-class CsvProblems {
- public:
-  explicit CsvProblems(std::string file) : file_(std::move(file)) {}
-  void add(int row, std::string column, std::string value, std::string issue, std::string expected) {
-    ++count_;
-    if (list_.size() < kMaxStoredProblems)  // the rest are counted
-      list_.push_back({file_, std::move(column), std::move(value), std::move(expected), row, std::move(issue)});
-  }
-  bool empty() const { return count_ == 0; }
-  [[noreturn]] void raise() {
-    if (count_ > list_.size())
-      list_.push_back({file_, "", "", "", 0, fmt::format("{} further problem(s) not listed", count_ - list_.size())});
-    throw Error(std::move(list_));
-  }
-  void throw_if_any() {
-    if (!empty()) raise();
-  }
-
- private:
-  std::string file_;
-  std::vector<Problem> list_;
-  std::size_t count_ = 0;
-};
-
-void check_options(const CsvOptions& o) {
-  Problems pr("CsvOptions.");
-  pr.non_negative("rom_margin_rad", o.rom_margin_rad, "rad");
-  pr.positive("min_rate_hz", o.min_rate_hz, "Hz");
-  pr.positive("max_rate_hz", o.max_rate_hz, "Hz");
-  if (o.min_rate_hz > o.max_rate_hz)
-    pr.add("min_rate_hz", num(o.min_rate_hz), "greater than max_rate_hz",
-           fmt::format("at most max_rate_hz = {} Hz", num(o.max_rate_hz)));
-  if (!(0.0 <= o.rate_tolerance && o.rate_tolerance < 1.0))
-    pr.add("rate_tolerance", num(o.rate_tolerance), "out of range", "a fraction in [0, 1)");
-  pr.positive("max_speed_rad_s", o.max_speed_rad_s, "rad/s");
-  pr.positive("max_acceleration_rad_s2", o.max_acceleration_rad_s2, "rad/s^2");
-  pr.throw_if_any();
-}
-
-}  // namespace
-
-Trajectory Trajectory::from_csv(const std::string& path, const model::RangeOfMotion& rom,
-                                const CsvOptions& options) {
-  std::string text;
-  InputFileError error;
-  if (!read_input_file(path, "CSV", kMaxCsvFileBytes, &text, &error)) {
-    throw Error(Problem{path, "", "", error.expected, 0, error.what});
-  }
-  return from_csv_text(text, path, rom, options);
-}
-
-Trajectory Trajectory::from_csv_text(std::string_view text, std::string_view name, const model::RangeOfMotion& rom,
-                                     const CsvOptions& options) {
-  check_options(options);
-  const std::string file(name);
-  CsvProblems pr(file);
-  if (const std::size_t bad = invalid_utf8_offset(text); bad != std::string_view::npos) {
-    throw Error(Problem{file, "", "", "a file of UTF-8 text", 0, describe_invalid_utf8(text, bad)});
-  }
-  if (text.substr(0, 3) == "\xEF\xBB\xBF") text.remove_prefix(3);  // UTF-8 byte order mark
-
-  // --- lines: blank lines and lines starting with '#' are skipped; rows are 1-based line numbers
-  std::vector<std::pair<int, std::string_view>> lines;
-  {
-    int number = 0;
-    std::size_t start = 0;
-    while (start < text.size()) {
-      std::size_t end = text.find('\n', start);
-      if (end == std::string_view::npos) end = text.size();
-      ++number;
-      const std::string_view line = trim(text.substr(start, end - start));
-      if (!line.empty() && line.front() != '#') lines.emplace_back(number, line);
-      start = end + 1;
-    }
-  }
-  if (lines.empty()) {
-    pr.add(0, "", "", "the file is empty", "a header t_s,theta_deg,phi_deg followed by at least 2 data rows");
-    pr.raise();
-  }
-
-  // --- header: names the columns; t_s, theta_deg and phi_deg exactly once each, any order, others ignored
-  const auto [header_line, header_text] = lines.front();
-  const std::vector<std::string_view> header = split_cells(header_text);
-  int col[3] = {-1, -1, -1};
-  {
-    double dummy = 0.0;
-    if (parse_number(header.front(), &dummy) != ParseResult::kNotANumber) {
-      pr.add(header_line, "", std::string(header_text), "missing header: the first line is data",
-             "a first line naming the columns t_s,theta_deg,phi_deg");
-      pr.raise();
-    }
-    for (std::size_t c = 0; c < header.size(); ++c) {
-      for (int k = 0; k < 3; ++k) {
-        if (header[c] != kColumns[k]) continue;
-        if (col[k] >= 0) {
-          pr.add(header_line, kColumns[k], "", fmt::format("column named twice (cells {} and {})", col[k] + 1, c + 1),
-                 "each of t_s, theta_deg, phi_deg exactly once");
-        } else {
-          col[k] = static_cast<int>(c);
-        }
-      }
-    }
-    for (int k = 0; k < 3; ++k) {
-      if (col[k] >= 0) continue;
-      std::string hint;
-      const std::string_view stem = std::string_view(kColumns[k]).substr(0, std::string_view(kColumns[k]).find('_'));
-      for (std::string_view h : header) {
-        if (h.substr(0, stem.size()) == stem) hint = fmt::format(" (found '{}': times in s, angles in deg)", h);
-      }
-      pr.add(header_line, kColumns[k], "", "missing column" + hint,
-             "a header naming t_s, theta_deg and phi_deg (other columns are ignored)");
-    }
-    pr.throw_if_any();
-  }
-
-  // --- data rows: parse, then range of motion per row
-  const Vec2 lo = rom.lower() + Vec2::Constant(options.rom_margin_rad);
-  const Vec2 hi = rom.upper() - Vec2::Constant(options.rom_margin_rad);
-  const char* lo_name[2] = {"eversion", "dorsiflexion"};
-  const char* hi_name[2] = {"inversion", "plantarflexion"};
-  std::vector<CsvRow> rows;
-  rows.reserve(lines.size() - 1);
-  for (std::size_t li = 1; li < lines.size(); ++li) {
-    const auto [line_no, line] = lines[li];
-    CsvRow row;
-    row.line = line_no;
-    row.data_index = li - 1;
-    const std::vector<std::string_view> cells = split_cells(line);
-    if (cells.size() != header.size()) {
-      pr.add(line_no, "", std::string(line), fmt::format("{} cell(s), the header has {}", cells.size(), header.size()),
-             fmt::format("{} comma-separated cells, as in the header", header.size()));
-      rows.push_back(row);
-      continue;
-    }
-    bool ok = true;
-    double v[3] = {0.0, 0.0, 0.0};
-    for (int k = 0; k < 3; ++k) {
-      const std::string_view cell = cells[static_cast<std::size_t>(col[k])];
-      row.text[k] = std::string(cell);
-      const ParseResult res = parse_number(cell, &v[k]);
-      if (res != ParseResult::kOk) {
-        ok = false;
-        pr.add(line_no, kColumns[k], "'" + row.text[k] + "'",
-               res == ParseResult::kNotFinite ? "not a finite number" : "not a number",
-               k == 0 ? "a finite decimal number [s]" : "a finite decimal number [deg]");
-      }
-    }
-    if (ok) {
-      row.ok = true;
-      row.t = v[0];
-      row.q_deg[0] = v[1];
-      row.q_deg[1] = v[2];
-      for (int a = 0; a < 2; ++a) {
-        const double x = deg2rad(row.q_deg[a]);
-        if (!(lo[a] <= x && x <= hi[a]))
-          pr.add(line_no, kColumns[a + 1], row.text[a + 1], "outside the range of motion",
-                 fmt::format("[{}, {}] deg ({} {} deg to {} {} deg, margin {} deg)", deg(lo[a]), deg(hi[a]),
-                             lo_name[a], deg(a == 0 ? rom.eversion_rad : rom.dorsiflexion_rad), hi_name[a],
-                             deg(a == 0 ? rom.inversion_rad : rom.plantarflexion_rad), deg(options.rom_margin_rad)));
-      }
-    }
-    rows.push_back(row);
-  }
-  std::size_t n_ok = 0;
-  for (const CsvRow& r : rows) n_ok += r.ok ? 1 : 0;
-  if (n_ok < 2) {
-    pr.add(0, "", fmt::format("{} valid data row(s)", n_ok), "too few data rows", "at least 2 data rows");
-    pr.raise();
-  }
-
-  // --- time: strictly increasing, uniform within tolerance of the median step, rate within [min, max]
-  auto adjacent = [&](std::size_t i) {  // rows i - 1 and i both valid and consecutive data rows
-    return i > 0 && rows[i].ok && rows[i - 1].ok && rows[i].data_index == rows[i - 1].data_index + 1;
-  };
-  std::vector<double> steps;
-  for (std::size_t i = 1; i < rows.size(); ++i) {
-    if (!adjacent(i)) continue;
-    const double dt = rows[i].t - rows[i - 1].t;
-    if (dt > 0.0) {
-      steps.push_back(dt);
-    } else {
-      pr.add(rows[i].line, "t_s", rows[i].text[0],
-             fmt::format("time not strictly increasing (line {} has t_s = {})", rows[i - 1].line,
-                         rows[i - 1].text[0]),
-             fmt::format("a time > {} s", rows[i - 1].text[0]));
-    }
-  }
-  double dt_nom = 0.0;
-  if (!steps.empty()) {
-    std::vector<double> sorted = steps;
-    std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2), sorted.end());
-    dt_nom = sorted[sorted.size() / 2];
-    const double rate = 1.0 / dt_nom;
-    if (!(options.min_rate_hz <= rate && rate <= options.max_rate_hz))
-      pr.add(0, "t_s", fmt::format("{} Hz (median time step {} s)", num(rate), num(dt_nom)),
-             "sample rate out of range",
-             fmt::format("[{}, {}] Hz", num(options.min_rate_hz), num(options.max_rate_hz)));
-    const double tol = options.rate_tolerance * dt_nom + 1e-12;
-    for (std::size_t i = 1; i < rows.size(); ++i) {
-      if (!adjacent(i)) continue;
-      const double dt = rows[i].t - rows[i - 1].t;
-      if (dt > 0.0 && !(std::abs(dt - dt_nom) <= tol))
-        pr.add(rows[i].line, "t_s", rows[i].text[0],
-               fmt::format("irregular rate: time step {} s from line {} differs from the file's {} s by more than "
-                           "{} %",
-                           num(dt), rows[i - 1].line, num(dt_nom), num(100.0 * options.rate_tolerance)),
-               fmt::format("a time step in [{}, {}] s", num(dt_nom - tol), num(dt_nom + tol)));
-    }
-  }
-
-  // --- continuity: no jump beyond max speed x dt, second differences within the acceleration limit
-  const double vmax_deg = rad2deg(options.max_speed_rad_s);
-  const double amax_deg = rad2deg(options.max_acceleration_rad_s2);
-  std::vector<char> jump(rows.size() * 2, 0);
-  for (std::size_t i = 1; i < rows.size(); ++i) {
-    if (!adjacent(i)) continue;
-    const double dt = rows[i].t - rows[i - 1].t;
-    if (!(dt > 0.0)) continue;
-    for (int a = 0; a < 2; ++a) {
-      const double d = rows[i].q_deg[a] - rows[i - 1].q_deg[a];
-      const double limit = vmax_deg * dt;
-      if (!(std::abs(d) <= limit * (1.0 + 1e-9))) {
-        jump[2 * i + static_cast<std::size_t>(a)] = 1;
-        pr.add(rows[i].line, kColumns[a + 1], rows[i].text[a + 1],
-               fmt::format("jump of {} deg from line {} ({} deg) in {} s ({} deg/s)", num(d), rows[i - 1].line,
-                           rows[i - 1].text[a + 1], num(dt), num(d / dt)),
-               fmt::format("a change of at most {} deg (max speed {} deg/s x dt)", num(limit), num(vmax_deg)));
-      }
-    }
-  }
-  for (std::size_t i = 1; i + 1 < rows.size(); ++i) {
-    if (!adjacent(i) || !adjacent(i + 1)) continue;
-    const double dt1 = rows[i].t - rows[i - 1].t;
-    const double dt2 = rows[i + 1].t - rows[i].t;
-    if (!(dt1 > 0.0 && dt2 > 0.0)) continue;
-    for (int a = 0; a < 2; ++a) {
-      const std::size_t ua = static_cast<std::size_t>(a);
-      if (jump[2 * i + ua] || jump[2 * (i + 1) + ua]) continue;  // already reported as a jump
-      const double v1 = (rows[i].q_deg[a] - rows[i - 1].q_deg[a]) / dt1;
-      const double v2 = (rows[i + 1].q_deg[a] - rows[i].q_deg[a]) / dt2;
-      const double acc = 2.0 * (v2 - v1) / (dt1 + dt2);
-      if (!(std::abs(acc) <= amax_deg * (1.0 + 1e-9)))
-        pr.add(rows[i].line, kColumns[a + 1], rows[i].text[a + 1],
-               fmt::format("acceleration {} deg/s^2 (second difference of lines {}-{})", num(acc), rows[i - 1].line,
-                           rows[i + 1].line),
-               fmt::format("|acceleration| <= {} deg/s^2", num(amax_deg)));
-    }
-  }
-  pr.throw_if_any();
-
-  std::vector<double> t;
-  std::vector<Vec2> q;
-  t.reserve(rows.size());
-  q.reserve(rows.size());
-  for (const CsvRow& r : rows) {
-    t.push_back(r.t);
-    q.emplace_back(deg2rad(r.q_deg[0]), deg2rad(r.q_deg[1]));
-  }
-  return sampled(std::move(t), std::move(q), options.interpolation, file);
-}
-
-std::string to_csv_text(const Trajectory& trajectory, double rate_hz) {
-  const double d = trajectory.duration_s();
-  if (!(rate_hz > 0.0 && std::isfinite(rate_hz)) || !(d * rate_hz <= 1e8))
-    throw Error(Problem{"", "rate_hz", num(rate_hz), "a rate > 0 Hz giving at most 1e8 samples", 0, "not a usable sample rate"});
-  const auto n = static_cast<std::int64_t>(std::floor(d * rate_hz + 1e-9));
-  std::string out = "t_s,theta_deg,phi_deg\n";
-  out.reserve(out.size() + static_cast<std::size_t>(n + 1) * 40);
-  for (std::int64_t k = 0; k <= n; ++k) {
-    const double t = static_cast<double>(k) / rate_hz;
-    const Vec2 q = trajectory.evaluate(t).q;
-    out += fmt::format("{},{},{}\n", t, rad2deg(q[0]), rad2deg(q[1]));
-  }
-  return out;
-}
-
-void write_csv(const Trajectory& trajectory, const std::string& path, double rate_hz) {
-  const std::string text = to_csv_text(trajectory, rate_hz);
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  if (!out) throw Error(Problem{path, "", "", "a writable path", 0, "cannot open the file for writing"});
-  out << text;
-  out.close();
-  if (!out) throw Error(Problem{path, "", "", "a writable path", 0, "write error"});
-}
-
-// ---------------------------------------------------------------------------------------------------------------
-// Checks
-
-std::string TrajectoryCheck::message() const {
-  if (ok) return "ok";
-  const char* ax = (axis == 0 || axis == 1) ? kAxisName[axis] : "?";
-  if (quantity == "angle") {
-    if (limit_name == "finite") return fmt::format("t = {} s: {} = {} is not a finite angle", num(t_s), ax, num(value));
-    return fmt::format("t = {} s: {} = {} deg is beyond the {} limit {} deg (range of motion {} deg, margin {} deg)",
-                       num(t_s), ax, deg(value), limit_name, deg(limit),
-                       deg(limit + (limit < 0.0 ? -margin : margin)), deg(margin));
-  }
-  const char* unit = quantity == "speed" ? "deg/s" : "deg/s^2";
-  return fmt::format("t = {} s: {} {} = {} {} exceeds the {} {} {}", num(t_s), ax, quantity, deg(value), unit,
-                     limit_name, deg(limit), unit);
-}
-
-namespace {
-
-/// Calls f(t) every dt from 0 to the trajectory's end (end included); stops when f returns false.
-template <typename F>
-void sample_times(const Trajectory& tr, double dt, F&& f) {
-  const double d = tr.duration_s();
-  if (!(dt > 0.0 && std::isfinite(dt)) || !(d / dt <= 1e8))
-    throw Error(Problem{"", "sample_dt_s", num(dt), "a step > 0 s giving at most 1e8 samples", 0, "not a usable sampling step"});
-  const auto n = static_cast<std::int64_t>(std::floor(d / dt));
-  for (std::int64_t k = 0; k <= n; ++k) {
-    const double t = std::min(static_cast<double>(k) * dt, d);
-    if (!f(t)) return;
-  }
-  if (static_cast<double>(n) * dt < d) f(d);
-}
-
-}  // namespace
-
-TrajectoryCheck check_range_of_motion(const Trajectory& trajectory, const model::RangeOfMotion& rom,
-                                      double margin_rad, double sample_dt_s) {
-  if (!(margin_rad >= 0.0 && std::isfinite(margin_rad)))
-    throw Error(Problem{"", "margin_rad", num(margin_rad), "a finite margin >= 0 rad", 0, "not a usable margin"});
-  const Vec2 lo = rom.lower() + Vec2::Constant(margin_rad);
-  const Vec2 hi = rom.upper() - Vec2::Constant(margin_rad);
-  const char* lo_name[2] = {"eversion", "dorsiflexion"};
-  const char* hi_name[2] = {"inversion", "plantarflexion"};
-  TrajectoryCheck out;
-  sample_times(trajectory, sample_dt_s, [&](double t) {
-    const Vec2 q = trajectory.evaluate(t).q;
-    for (int a = 0; a < 2; ++a) {
-      if (lo[a] <= q[a] && q[a] <= hi[a]) continue;
-      out.ok = false;
-      out.quantity = "angle";
-      out.t_s = t;
-      out.axis = a;
-      out.value = q[a];
-      out.margin = margin_rad;
-      if (!std::isfinite(q[a])) {
-        out.limit_name = "finite";
-        out.limit = std::numeric_limits<double>::quiet_NaN();
-      } else if (q[a] < lo[a]) {
-        out.limit_name = lo_name[a];
-        out.limit = lo[a];
-      } else {
-        out.limit_name = hi_name[a];
-        out.limit = hi[a];
-      }
-      return false;
-    }
-    return true;
-  });
-  return out;
-}
-
-TrajectoryCheck check_motion_limits(const Trajectory& trajectory, const MotionLimits& limits, double sample_dt_s) {
-  {
-    Problems pr("MotionLimits.");
-    pr.positive("max_speed_rad_s", limits.max_speed_rad_s, "rad/s");
-    pr.positive("max_acceleration_rad_s2", limits.max_acceleration_rad_s2, "rad/s^2");
-    pr.throw_if_any();
-  }
-  TrajectoryCheck out;
-  sample_times(trajectory, sample_dt_s, [&](double t) {
-    const Reference r = trajectory.evaluate(t);
-    for (int a = 0; a < 2; ++a) {
-      const bool speed_bad = !(std::abs(r.qd[a]) <= limits.max_speed_rad_s);
-      const bool acc_bad = !(std::abs(r.qdd[a]) <= limits.max_acceleration_rad_s2);
-      if (!speed_bad && !acc_bad) continue;
-      out.ok = false;
-      out.t_s = t;
-      out.axis = a;
-      if (speed_bad) {
-        out.quantity = "speed";
-        out.limit_name = "max speed";
-        out.value = r.qd[a];
-        out.limit = limits.max_speed_rad_s;
-      } else {
-        out.quantity = "acceleration";
-        out.limit_name = "max acceleration";
-        out.value = r.qdd[a];
-        out.limit = limits.max_acceleration_rad_s2;
-      }
-      return false;
-    }
-    return true;
-  });
-  return out;
-}
-
-void require_safe(const Trajectory& trajectory, const model::RangeOfMotion& rom, const TrajectoryLimits& limits) {
-  std::vector<Problem> problems;
-  const TrajectoryCheck angle = check_range_of_motion(trajectory, rom, limits.rom_margin_rad, limits.sample_dt_s);
-  if (!angle.ok)
-    problems.push_back({"", "trajectory", "", fmt::format("{} within [{}, {}] deg (range of motion minus margin {} deg)",
-                                    angle.axis == 1 ? "phi" : "theta",
-                                    deg(rom.lower()[angle.axis == 1 ? 1 : 0] + limits.rom_margin_rad),
-                                    deg(rom.upper()[angle.axis == 1 ? 1 : 0] - limits.rom_margin_rad),
-                                    deg(limits.rom_margin_rad)), 0, angle.message()});
-  const TrajectoryCheck motion = check_motion_limits(trajectory, limits.motion, limits.sample_dt_s);
-  if (!motion.ok) {
-    const char* unit = motion.quantity == "speed" ? "deg/s" : "deg/s^2";
-    problems.push_back({"", "trajectory", "", fmt::format("|{}| <= {} {}", motion.quantity, deg(motion.limit), unit),
-                        0, motion.message()});
-  }
-  if (!problems.empty()) throw Error(std::move(problems));
-}
 
 }  // namespace softankle::control
