@@ -1,3 +1,4 @@
+// report.md of a reproduction and the sweep's Markdown section (summary.json: report_json.cpp).
 #include "softankle/experiment/report.hpp"
 
 #include <fmt/format.h>
@@ -6,12 +7,30 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <nlohmann/json.hpp>
 
 #include "softankle/experiment/figures.hpp"
-#include "json.hpp"
+#include "report_runs.hpp"
 
 namespace softankle::experiment {
+
+namespace detail {
+
+bool has(const ReproduceResult& r, Experiment e) {
+  return std::find(r.options.experiments.begin(), r.options.experiments.end(), e) != r.options.experiments.end();
+}
+
+std::vector<const RunRecord*> subject_runs(const ReproduceResult& r, const std::string& c) {
+  std::vector<const RunRecord*> v;
+  for (int s : r.options.subjects) {
+    if (const RunRecord* run = r.find(Experiment::kSineSubject, c, s)) v.push_back(run);
+  }
+  return v;
+}
+
+}  // namespace detail
+
+using detail::has;
+using detail::subject_runs;
 
 namespace {
 
@@ -33,10 +52,6 @@ std::string rule(std::size_t n) {
   std::string s = "|";
   for (std::size_t k = 0; k < n; ++k) s += "---|";
   return s + "\n";
-}
-
-bool has(const ReproduceResult& r, Experiment e) {
-  return std::find(r.options.experiments.begin(), r.options.experiments.end(), e) != r.options.experiments.end();
 }
 
 std::string sim_label(const std::string& c) { return display_name(c) + " (simulated)"; }
@@ -72,14 +87,6 @@ TrackingMetrics mean_of(const std::vector<const RunRecord*>& runs) {
     }
   }
   return m;
-}
-
-std::vector<const RunRecord*> subject_runs(const ReproduceResult& r, const std::string& c) {
-  std::vector<const RunRecord*> v;
-  for (int s : r.options.subjects) {
-    if (const RunRecord* run = r.find(Experiment::kSineSubject, c, s)) v.push_back(run);
-  }
-  return v;
 }
 
 std::string join(const std::vector<std::string>& parts, const char* sep) {
@@ -433,77 +440,6 @@ std::string runs_section(const ReproduceResult& r) {
   return s + "\n";
 }
 
-// ---- JSON
-
-nlohmann::json num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
-
-template <std::size_t N>
-nlohmann::json arr(const std::array<double, N>& a) {
-  nlohmann::json j = nlohmann::json::array();
-  for (double v : a) j.push_back(num(v));
-  return j;
-}
-
-nlohmann::json m_json(const TrackingMetrics& m) {
-  return {{"actuator_me_mm", arr(m.actuator_me_mm)}, {"actuator_ae_mm", arr(m.actuator_ae_mm)},
-          {"angle_me_deg", arr(m.angle_me_deg)},     {"angle_ae_deg", arr(m.angle_ae_deg)},
-          {"angle_rmsd_deg", arr(m.angle_rmsd_deg)}, {"actuator_rmsd_mm", arr(m.actuator_rmsd_mm)}};
-}
-
-nlohmann::json pct_json(const PercentMetrics& p) {
-  return {{"me_pct", num(p.me_pct)},           {"ae_pct", num(p.ae_pct)},          {"rmsd_deg", num(p.rmsd_deg)},
-          {"mean_me_pct", num(p.mean_me_pct)}, {"mean_ae_pct", num(p.mean_ae_pct)}, {"mean_rmsd_deg", num(p.mean_rmsd_deg)}};
-}
-
-template <std::size_t N>
-nlohmann::json step_json(const std::array<StepMetrics, N>& s) {
-  nlohmann::json j;
-  std::array<double, N> d{}, rt{}, fb{}, os{}, ss{};
-  nlohmann::json reached = nlohmann::json::array(), settled = nlohmann::json::array();
-  for (std::size_t i = 0; i < N; ++i) {
-    d[i] = s[i].delay_s;
-    rt[i] = s[i].response_time_s;
-    fb[i] = s[i].first_in_band_s;
-    os[i] = s[i].overshoot;
-    ss[i] = s[i].steady_max_error;
-    reached.push_back(s[i].reached);
-    settled.push_back(s[i].settled);
-  }
-  j["delay_s"] = arr(d);
-  j["response_time_s"] = arr(rt);
-  j["first_in_band_s"] = arr(fb);
-  j["reached"] = reached;
-  j["settled"] = settled;
-  j["_os"] = arr(os);
-  j["_ss"] = arr(ss);
-  return j;
-}
-
-nlohmann::json sweep_json(const SweepResult& s) {
-  nlohmann::json j;
-  j["breakdown_me_pct"] = s.breakdown_me_pct;
-  nlohmann::json bd = nlohmann::json::object();
-  for (const auto& [c, f] : s.breakdown_hz) bd[c] = f > 0.0 ? nlohmann::json(f) : nlohmann::json(nullptr);
-  j["breakdown_hz"] = bd;
-  nlohmann::json pts = nlohmann::json::array();
-  for (const auto& p : s.points) {
-    nlohmann::json e = {{"controller", p.controller}, {"frequency_hz", p.frequency_hz}, {"ok", p.ok}};
-    if (p.ok) {
-      e["metrics"] = m_json(p.tracking);
-      e["me_pct"] = num(p.percent.me_pct);
-      e["ae_pct"] = num(p.percent.ae_pct);
-      e["rmsd_deg"] = num(p.percent.rmsd_deg);
-      e["amplitude_ratio"] = arr(p.amplitude_ratio);
-      e["phase_lag_deg"] = arr(p.phase_lag_deg);
-    } else {
-      e["error"] = p.error;
-    }
-    pts.push_back(e);
-  }
-  j["points"] = pts;
-  return j;
-}
-
 }  // namespace
 
 const PaperBaseline& paper_baseline() {
@@ -608,157 +544,6 @@ std::string render_sweep_markdown(const SweepResult& sw, const std::string& figu
   }
   if (!figure_file.empty()) s += fmt::format("\n![sweep]({})\n", figure_file);
   return s + "\n";
-}
-
-std::string render_sweep_json(const SweepResult& s) { return sweep_json(s).dump(2) + "\n"; }
-
-std::string render_summary_json(const ReproduceResult& r) {
-  const auto& o = r.options;
-  nlohmann::json j;
-  nlohmann::json none = nlohmann::json::object();
-  for (const auto& c : o.controllers) {
-    if (const RunRecord* run = r.find(Experiment::kSineNoSubject, c)) none[c] = m_json(run->tracking);
-  }
-  if (has(r, Experiment::kSineNoSubject)) j["sine_no_subject"] = none;
-  if (has(r, Experiment::kSineSubject)) {
-    nlohmann::json subj = nlohmann::json::array();
-    for (int k : o.subjects) {
-      nlohmann::json e = {{"subject", k}};
-      for (const auto& c : o.controllers) {
-        if (const RunRecord* run = r.find(Experiment::kSineSubject, c, k)) e[c] = m_json(run->tracking);
-      }
-      subj.push_back(e);
-    }
-    j["sine_subjects"] = subj;
-  }
-  if (has(r, Experiment::kStep)) {
-    nlohmann::json st = nlohmann::json::object();
-    for (const auto& c : o.controllers) {
-      const RunRecord* run = r.find(Experiment::kStep, c);
-      if (run == nullptr || !run->step) continue;
-      nlohmann::json a = step_json(run->step->actuator);
-      a["overshoot_mm"] = a["_os"];
-      a["steady_max_error_mm"] = a["_ss"];
-      a.erase("_os");
-      a.erase("_ss");
-      a["band_mm"] = num(run->step->band_mm);
-      nlohmann::json g = step_json(run->step->angle);
-      g["overshoot_deg"] = g["_os"];
-      g["steady_max_error_deg"] = g["_ss"];
-      g.erase("_os");
-      g.erase("_ss");
-      a["angle"] = g;
-      st[c] = a;
-    }
-    j["step"] = st;
-  }
-  if (has(r, Experiment::kDisturbance)) {
-    nlohmann::json d = nlohmann::json::object();
-    for (const auto& c : o.controllers) {
-      const RunRecord* run = r.find(Experiment::kDisturbance, c);
-      if (run == nullptr) continue;
-      nlohmann::json phases = nlohmann::json::array(), changes = nlohmann::json::array();
-      for (std::size_t k = 0; k < run->phases.size(); ++k) {
-        const PhaseResult& p = run->phases[k];
-        phases.push_back({{"max_error_mm", num(p.metrics.max_error)},
-                          {"recovery_time_s", num(p.metrics.recovery_time_s)},
-                          {"recovered", p.metrics.recovered},
-                          {"band_mm", num(p.band_mm)},
-                          {"force_n", p.phase.force_n},
-                          {"duration_s", p.phase.duration_s},
-                          {"onset_s", p.onset_s},
-                          {"end_s", p.end_s}});
-        if (k >= 2) {
-          const PhaseMetrics& prev = run->phases[k - 1].metrics;
-          changes.push_back({{"from_phase", k}, {"to_phase", k + 1},
-                             {"max_error_pct", num(percent_change(prev.max_error, p.metrics.max_error))},
-                             {"recovery_time_pct", num(percent_change(prev.recovery_time_s, p.metrics.recovery_time_s))}});
-        }
-      }
-      d[c] = {{"phases", phases}, {"changes", changes}};
-    }
-    j["disturbance"] = d;
-  }
-  if (has(r, Experiment::kSineNoSubject) || has(r, Experiment::kSineSubject)) {
-    nlohmann::json t7 = nlohmann::json::object();
-    for (const auto& c : o.controllers) {
-      const Table7Row t = table7_row(r, c);
-      nlohmann::json e = nlohmann::json::object();
-      if (t.has_no_subject) e["no_subject"] = pct_json(t.no_subject);
-      if (t.has_subject) e["with_subject"] = pct_json(t.with_subject);
-      t7[c] = e;
-    }
-    j["table7"] = t7;
-  }
-  nlohmann::json chat = nlohmann::json::object();
-  for (const auto& c : o.controllers) {
-    nlohmann::json e = nlohmann::json::object();
-    for (Experiment x : {Experiment::kStep, Experiment::kSineNoSubject, Experiment::kDisturbance}) {
-      if (const RunRecord* run = r.find(x, c)) {
-        e[to_string(x)] = {{"valve_second_difference_v", num(run->chattering.mean_valve_second_difference_v)},
-                           {"pressure_hf_power_bar2", num(run->chattering.mean_pressure_hf_power_bar2)}};
-      }
-    }
-    chat[c] = e;
-  }
-  j["chattering"] = chat;
-  nlohmann::json obs = nlohmann::json::object();
-  for (const auto& c : o.controllers) {
-    nlohmann::json e = nlohmann::json::array();
-    for (const RunRecord* run : subject_runs(r, c)) {
-      e.push_back({{"subject", run->subject},
-                   {"correlation", arr(run->observer_correlation)},
-                   {"gain", arr(run->observer_gain)}});
-    }
-    if (!e.empty()) obs[c] = e;
-  }
-  if (!obs.empty()) j["observer"] = obs;
-  if (r.sweep) j["sweep"] = sweep_json(*r.sweep);
-  nlohmann::json runs = nlohmann::json::array();
-  for (const auto& run : r.runs) {
-    nlohmann::json e = {{"name", run.name},
-                        {"experiment", to_string(run.experiment)},
-                        {"controller", run.controller},
-                        {"subject", run.subject},
-                        {"log", run.log_path},
-                        {"completed", run.completed},
-                        {"supervisor", run.supervisor},
-                        {"evaluated_window_s", {run.tracking.from_s, run.tracking.to_s}},
-                        {"desired_range_deg", arr(run.desired_range_deg)},
-                        {"force_saturated", run.force_saturated},
-                        {"pressure_saturated", run.pressure_saturated},
-                        {"observer_bound", run.observer_bound},
-                        {"plant_nonfinite", run.plant_nonfinite}};
-    runs.push_back(e);
-  }
-  j["runs"] = runs;
-  const auto& p = r.protocol;
-  nlohmann::json phases = nlohmann::json::array();
-  const auto onsets = phase_onsets_s(p);
-  for (std::size_t k = 0; k < p.phases.size(); ++k) {
-    phases.push_back({{"force_n", p.phases[k].force_n}, {"duration_s", p.phases[k].duration_s}, {"onset_s", onsets[k]}});
-  }
-  j["config"] = {{"version", r.version},
-                 {"seed", p.seed},
-                 {"frequency_hz", p.frequency_hz},
-                 {"amplitude_deg", p.amplitude_deg},
-                 {"approach_s", p.approach_s},
-                 {"evaluated_periods", p.periods},
-                 {"durations_s",
-                  {{"step", step_duration_s(p)}, {"sine", sine_duration_s(p)}, {"disturbance", disturbance_duration_s(p)}}},
-                 {"step_time_s", p.step_time_s},
-                 {"step_target_deg", p.step_target_deg},
-                 {"disturbance_phases", phases},
-                 {"toe_point_m", {p.toe_point_m[0], p.toe_point_m[1], p.toe_point_m[2]}},
-                 {"recovery_band_mm", p.recovery_band_mm},
-                 {"step_band_fraction", p.step_band_fraction},
-                 {"chattering_cutoff_hz", p.chattering_cutoff_hz},
-                 {"control_period_s", r.control_period_s},
-                 {"controllers", o.controllers},
-                 {"subjects", o.subjects}};
-  j["warnings"] = r.warnings;
-  j["figures"] = r.figure_files;
-  return j.dump(2) + "\n";
 }
 
 }  // namespace softankle::experiment

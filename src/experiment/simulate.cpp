@@ -38,25 +38,6 @@ SupervisorOutcome supervisor_outcome(const runtime::LoopStats& stats) {
   return o;
 }
 
-void to_json(nlohmann::json& j, const SupervisorOutcome& s) {
-  j = {{"state", s.state},
-       {"rule", s.rule},
-       {"text", s.text},
-       {"t_s", optional_time(s.t_s)},
-       {"vented_t_s", optional_time(s.vented_t_s)},
-       {"during_stop", s.during_stop.empty() ? nlohmann::json(nullptr) : nlohmann::json(s.during_stop)},
-       {"clipped_cycles",
-        {{"rate", s.clipped_cycles[0]}, {"pressure", s.clipped_cycles[1]}, {"force", s.clipped_cycles[2]}}},
-       {"held_cycles", s.held_cycles}};
-}
-
-void to_json(nlohmann::json& j, const TrackingMetrics& m) {
-  j = {{"actuator_me_mm", m.actuator_me_mm},   {"actuator_ae_mm", m.actuator_ae_mm},
-       {"actuator_rmsd_mm", m.actuator_rmsd_mm}, {"angle_me_deg", m.angle_me_deg},
-       {"angle_ae_deg", m.angle_ae_deg},       {"angle_rmsd_deg", m.angle_rmsd_deg},
-       {"samples", m.samples}};
-}
-
 SimulateOutcome simulate(const SimulateRequest& req, const runtime::ControllerMaker& maker,
                          const std::function<void(double)>& progress) {
   return simulate(config::load_scenario(req.scenario_path), req, maker, progress);
@@ -141,6 +122,7 @@ SimulateOutcome simulate(const sim::Scenario& scenario_in, const SimulateRequest
     const auto& m = out.metrics;
     j["evaluated_window_s"] = {m.from_s, m.to_s};
     j["metrics"] = m;
+    j["metrics"]["samples"] = m.samples;
     if (req.keep_records) {
       std::size_t force_sat = 0, press_sat = 0, obs_bound = 0;
       for (const auto& r : active) {
