@@ -2,12 +2,13 @@
 
 #include "softankle/core/input_file.hpp"
 
+#include <fmt/format.h>
+
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <charconv>
 #include <cmath>
-#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -165,28 +166,14 @@ std::string list_text(const Range& r, std::size_t n) {
 std::string format_number(double x) {
   if (std::isnan(x)) return ".nan";
   if (std::isinf(x)) return x > 0 ? ".inf" : "-.inf";
-  char buf[64];
-  double back = 0.0;
-  const double mag = std::abs(x);
-  if (mag == 0.0 || (mag >= 1e-5 && mag < 1e16)) {  // plain decimals where they stay short: 10, 0.0001, 100000
-    for (int decimals = 0; decimals <= 21; ++decimals) {
-      std::snprintf(buf, sizeof buf, "%.*f", decimals, x);
-      if (parse_double(buf, &back) && back == x) return buf;
-    }
-  }
-  for (int precision = 1; precision <= 17; ++precision) {
-    std::snprintf(buf, sizeof buf, "%.*g", precision, x);
-    if (parse_double(buf, &back) && back == x) break;
-  }
-  return buf;
+  return fmt::format("{}", x);  // shortest round trip: fixed from 1e-4 to below 1e16, else with an exponent
 }
 
 std::string format_number(double x, int significant) {
   if (!std::isfinite(x)) return format_number(x);
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.*g", significant, x);
+  const std::string text = fmt::format("{:.{}g}", x, significant);
   double rounded = 0.0;
-  return parse_double(buf, &rounded) ? format_number(rounded) : std::string(buf);
+  return parse_double(text, &rounded) ? format_number(rounded) : text;
 }
 
 bool Range::contains(double x) const noexcept {

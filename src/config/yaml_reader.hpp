@@ -69,7 +69,8 @@ struct Node {
   }
 };
 
-/// Shortest decimal text that reads back as the same double ("0.1", "1e-05", "1500").
+/// Shortest decimal text that reads back as the same double, fmt's "{}" ("0.1", "1e-05", "1500"); NaN and the
+/// infinities in YAML's spelling (".nan", ".inf", "-.inf").
 std::string format_number(double x);
 /// A computed value to `significant` digits, without trailing zeros ("-1" for -0.9999999999999998 at 6).
 std::string format_number(double x, int significant);

@@ -58,6 +58,10 @@ TEST(YamlReaderRange, DescribeAndFormat) {
   EXPECT_EQ(format_number(1e5), "100000");
   EXPECT_EQ(format_number(-4.35573), "-4.35573");
   EXPECT_EQ(format_number(1e-9), "1e-09");
+  EXPECT_EQ(format_number(5e-5), "5e-05");
+  EXPECT_EQ(format_number(1e16), "1e+16");
+  EXPECT_EQ(format_number(-0.9999999999999998, 6), "-1");
+  EXPECT_EQ(format_number(1234567.0, 6), "1234570");
   EXPECT_EQ(format_number(1.0 / 3.0), "0.3333333333333333");
   EXPECT_EQ(std::stod(format_number(1.0 / 3.0)), 1.0 / 3.0);  // round-trips
   EXPECT_EQ(format_number(std::numeric_limits<double>::quiet_NaN()), ".nan");
