@@ -9,7 +9,6 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
-#include <sstream>
 #include <thread>
 
 #include "softankle/config/loader.hpp"
@@ -25,71 +24,38 @@ namespace softankle::apps {
 
 namespace {
 
-std::vector<std::string> split(const std::string& text) {
-  std::vector<std::string> out;
-  std::stringstream ss(text);
-  std::string part;
-  while (std::getline(ss, part, ',')) {
-    part.erase(0, part.find_first_not_of(" \t"));
-    part.erase(part.find_last_not_of(" \t") + 1);
-    if (!part.empty()) out.push_back(part);
-  }
-  return out;
-}
-
 std::string join(const std::vector<std::string>& parts, const char* sep) {
   return fmt::format("{}", fmt::join(parts, sep));
 }
 
-std::vector<std::string> parse_controllers(const std::string& text) {
-  const std::vector<std::string> names = split(text);
-  if (names.empty()) throw Error("--controllers: give a comma-separated list, e.g. bs-smc,abs-smc");
-  const std::vector<std::string> known = control::controller_names();
-  for (const auto& n : names) {
-    if (std::find(known.begin(), known.end(), n) == known.end()) {
-      throw Error("--controllers: unknown controller '" + n + "'; known: " + join(known, ", "));
-    }
-  }
+const experiment::Experiment kExperiments[] = {experiment::Experiment::kStep, experiment::Experiment::kSineNoSubject,
+                                               experiment::Experiment::kSineSubject,
+                                               experiment::Experiment::kDisturbance};
+
+std::vector<std::string> experiment_names() {
+  std::vector<std::string> names;
+  for (auto e : kExperiments) names.emplace_back(experiment::to_string(e));
   return names;
 }
 
-std::vector<int> parse_subjects(const std::string& text) {
+/// The ids CLI11 has checked (each 1..5 or none): none alone is no subject.
+std::vector<int> to_subjects(const std::vector<std::string>& ids) {
   std::vector<int> out;
-  if (text == "none") return out;
-  for (const auto& s : split(text)) {
-    std::size_t used = 0;
-    int v = 0;
-    try {
-      v = std::stoi(s, &used);
-    } catch (const std::exception&) {
-      used = 0;
-    }
-    if (used == 0 || used != s.size() || v < 1 || v > 5) {
-      throw Error("--subjects: '" + s + "' is not a subject id (1..5); give e.g. 1,2,3,4,5 or none");
-    }
-    out.push_back(v);
+  if (ids.size() == 1 && ids.front() == "none") return out;
+  for (const auto& id : ids) {
+    if (id == "none") throw Error("--subjects: none stands alone; give subject ids 1..5, e.g. 1,3,5, or none");
+    out.push_back(std::stoi(id));
   }
-  if (out.empty()) throw Error("--subjects: give subject ids 1..5, e.g. 1,3,5, or none");
   return out;
 }
 
-std::vector<experiment::Experiment> parse_experiments(const std::string& text) {
+std::vector<experiment::Experiment> to_experiments(const std::vector<std::string>& names) {
   std::vector<experiment::Experiment> out;
-  for (const auto& s : split(text)) {
-    bool found = false;
-    for (auto e : {experiment::Experiment::kStep, experiment::Experiment::kSineNoSubject,
-                   experiment::Experiment::kSineSubject, experiment::Experiment::kDisturbance}) {
-      if (s == experiment::to_string(e)) {
-        out.push_back(e);
-        found = true;
-      }
-    }
-    if (!found) {
-      throw Error("--experiments: unknown experiment '" + s +
-                       "'; known: step, sine-no-subject, sine-subject, disturbance");
+  for (const auto& n : names) {
+    for (auto e : kExperiments) {
+      if (n == experiment::to_string(e)) out.push_back(e);
     }
   }
-  if (out.empty()) throw Error("--experiments: give at least one experiment");
   return out;
 }
 
@@ -110,9 +76,9 @@ experiment::ReproduceProgress progress_printer(bool quiet, const std::string& wh
 
 struct ReproduceArgs {
   experiment::ReproduceOptions options;
-  std::string controllers = "bs-smc,abs-smc";
-  std::string subjects = "1,2,3,4,5";
-  std::string experiments;
+  std::vector<std::string> controllers{"bs-smc", "abs-smc"};
+  std::vector<std::string> subjects{"1", "2", "3", "4", "5"};
+  std::vector<std::string> experiments;
   std::string sweep;
   long long seed = -1;     ///< -1: the scenario files' own
   int periods = 0;         ///< 0: the scenario files' own
@@ -144,9 +110,9 @@ void print_headline(const experiment::ReproduceResult& r) {
 
 int cmd_reproduce(ReproduceArgs a) {
   auto& o = a.options;
-  o.controllers = parse_controllers(a.controllers);
-  o.subjects = parse_subjects(a.subjects);
-  if (!a.experiments.empty()) o.experiments = parse_experiments(a.experiments);
+  o.controllers = a.controllers;
+  o.subjects = to_subjects(a.subjects);
+  if (!a.experiments.empty()) o.experiments = to_experiments(a.experiments);
   if (o.subjects.empty()) {
     o.experiments.erase(std::remove(o.experiments.begin(), o.experiments.end(), experiment::Experiment::kSineSubject),
                         o.experiments.end());
@@ -188,7 +154,7 @@ int cmd_reproduce(ReproduceArgs a) {
 
 int cmd_sweep(ReproduceArgs a, const std::string& spec) {
   auto& o = a.options;
-  o.controllers = parse_controllers(a.controllers);
+  o.controllers = a.controllers;
   try {
     o.sweep_frequencies_hz = experiment::parse_frequency_list(spec);
   } catch (const Error& e) {
@@ -222,7 +188,10 @@ int cmd_sweep(ReproduceArgs a, const std::string& spec) {
 
 void add_common(CLI::App* sub, const std::shared_ptr<ReproduceArgs>& a) {
   auto& o = a->options;
-  sub->add_option("--controllers", a->controllers, "comma-separated controllers (default bs-smc,abs-smc)");
+  sub->add_option("--controllers", a->controllers, "comma-separated controllers (default bs-smc,abs-smc)")
+      ->delimiter(',')
+      ->transform(CLI::IsMember(control::controller_names(), CLI::ignore_space))
+      ->transform(kListItem);
   sub->add_option("--seed", a->seed, "seed of every run (default: the scenario files', 1)")
       ->check(kFiniteNumber)
       ->check(CLI::Range(0LL, 2147483647LL));
@@ -249,12 +218,18 @@ void add_experiment_commands(CLI::App& app, Registry& reg) {
     auto a = std::make_shared<ReproduceArgs>();
     sub->add_option("--out", a->options.out_dir, "output directory (default results)");
     add_common(sub, a);
-    sub->add_option("--subjects", a->subjects, "comma-separated subject ids 1..5, or none (default 1,2,3,4,5)");
+    sub->add_option("--subjects", a->subjects, "comma-separated subject ids 1..5, or none (default 1,2,3,4,5)")
+        ->delimiter(',')
+        ->transform(CLI::IsMember({"1", "2", "3", "4", "5", "none"}, CLI::ignore_space))
+        ->transform(kListItem);
     sub->add_option("--frequency-hz", a->frequency_hz, "the sine's frequency (default: the scenario files', 0.1 Hz)")
         ->check(kFiniteNumber)
         ->check(CLI::Range(0.001, 5.0));
     sub->add_option("--experiments", a->experiments,
-                    "comma-separated subset of step, sine-no-subject, sine-subject, disturbance (default all)");
+                    "comma-separated subset of step, sine-no-subject, sine-subject, disturbance (default all)")
+        ->delimiter(',')
+        ->transform(CLI::IsMember(experiment_names(), CLI::ignore_space))
+        ->transform(kListItem);
     sub->add_option("--sweep-frequency", a->sweep, "also sweep the sine without subject: FROM:TO:COUNT or F1,F2,...");
     sub->add_flag("--no-logs", a->no_logs, "write no CSV logs");
     reg.on(sub, [a] { return cmd_reproduce(*a); });

@@ -12,6 +12,9 @@ int main(int argc, char** argv) {
                "experiments)"};
   app.require_subcommand(1);
   app.set_version_flag("--version", softankle::apps::version());
+  // CLI11's own errors (a bad or missing option) start with "error: " as every other error of the command line.
+  app.failure_message(
+      [](const CLI::App* a, const CLI::Error& e) { return "error: " + CLI::FailureMessage::simple(a, e); });
   softankle::apps::Registry reg;
   softankle::apps::add_model_commands(app, reg);
   softankle::apps::add_sim_commands(app, reg);

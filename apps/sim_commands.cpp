@@ -14,7 +14,6 @@ namespace softankle::apps {
 
 namespace {
 int cmd_simulate(const experiment::SimulateRequest& req, bool json, bool quiet) {
-  if (req.out_dir.empty()) throw Error("--out DIR is required (the log and the summary are written there)");
   ProgressLine bar("simulate", quiet);
   const auto out = experiment::simulate(req, config::default_controller_maker(),
                                         [&](double f) { bar.update(f); });
@@ -66,7 +65,9 @@ void add_sim_commands(CLI::App& app, Registry& reg) {
   auto quiet = std::make_shared<bool>(false);
   auto seed = std::make_shared<long long>(-1);
   sub->add_option("scenario", req->scenario_path, "scenario file (YAML)")->required()->check(CLI::ExistingFile);
-  sub->add_option("--out", req->out_dir, "output directory (log.csv, summary.json)");
+  sub->add_option("--out", req->out_dir, "output directory, where the log and the summary are written (log.csv, "
+                                         "summary.json)")
+      ->required();
   sub->add_option("--controller", req->controller, "bs-smc, abs-smc, pid, actuator-pid, bs-smc-oracle, abs-smc-oracle");
   sub->add_option("--controller-config", req->controller_file, "controller gains (default: config/controllers/NAME.yaml)");
   sub->add_option("--seed", *seed, "override the scenario's seed")

@@ -23,4 +23,11 @@ inline std::string finite_number_check(std::string& text) {
 /// ->check(kFiniteNumber) on every numeric option (before its range).
 inline const CLI::Validator kFiniteNumber{finite_number_check, "FINITE", "finite number"};
 
+/// ->transform(kListItem) on a comma-list option (->delimiter(',')), after its ->transform(CLI::IsMember(...)) (CLI11
+/// runs the transform added last first): an empty item is named as such rather than as a value not in the set.
+inline std::string list_item_check(std::string& text) {
+  return text.empty() ? "an empty item; give a comma-separated list" : std::string();
+}
+inline const CLI::Validator kListItem{list_item_check, "", "list item"};
+
 }  // namespace softankle::apps

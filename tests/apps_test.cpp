@@ -174,3 +174,33 @@ TEST(Cli, ASupervisorStopIsExitOneInSimulateAsInRun) {
   EXPECT_NE(r.out.find("reference-limit"), std::string::npos) << r.out;
   std::filesystem::remove_all(dir);
 }
+
+// The comma lists of reproduce and sweep are CLI11's (->delimiter(',') with IsMember): a bad item is exit 2 and named
+// with what is accepted, before anything runs or is written.
+TEST(Cli, BadCommaListItemsExitTwoAndNameWhatIsAccepted) {
+  const std::string out = ::testing::TempDir() + "never-written";
+  const Result c = run("reproduce --out " + out + " --controllers bs-smc,nope");
+  EXPECT_EQ(c.code, 2);
+  EXPECT_NE(c.out.find("error: --controllers: nope not in {bs-smc,abs-smc,"), std::string::npos) << c.out;
+  const Result s = run("reproduce --out " + out + " --subjects 1,7");
+  EXPECT_EQ(s.code, 2);
+  EXPECT_NE(s.out.find("--subjects: 7 not in {1,2,3,4,5,none}"), std::string::npos) << s.out;
+  const Result n = run("reproduce --out " + out + " --subjects none,2");
+  EXPECT_EQ(n.code, 2);
+  EXPECT_NE(n.out.find("none stands alone"), std::string::npos) << n.out;
+  const Result e = run("reproduce --out " + out + " --experiments step,stp");
+  EXPECT_EQ(e.code, 2);
+  EXPECT_NE(e.out.find("--experiments: stp not in {step,sine-no-subject,sine-subject,disturbance}"),
+            std::string::npos) << e.out;
+  const Result empty = run("reproduce --out " + out + " --controllers ''");
+  EXPECT_EQ(empty.code, 2);
+  EXPECT_NE(empty.out.find("error: --controllers: an empty item; give a comma-separated list"), std::string::npos)
+      << empty.out;
+  const Result w = run("sweep --out " + out + " --controllers pid,nope");
+  EXPECT_EQ(w.code, 2);
+  EXPECT_NE(w.out.find("--controllers: nope not in"), std::string::npos) << w.out;
+  EXPECT_FALSE(std::filesystem::exists(out));
+  const Result o = run(std::string("simulate ") + SOFTANKLE_SOURCE_DIR + "/scenarios/step.yaml");
+  EXPECT_EQ(o.code, 2);
+  EXPECT_NE(o.out.find("--out is required"), std::string::npos) << o.out;
+}
