@@ -35,3 +35,13 @@ add_test(NAME LayerCheck.CatchesUpwardAndPrivateIncludes
          COMMAND ${CMAKE_COMMAND} -DCHECK=${PROJECT_SOURCE_DIR}/cmake/check_layers.cmake
                  -DWORK=${CMAKE_CURRENT_BINARY_DIR}/layer-check-tree
                  -P ${CMAKE_CURRENT_SOURCE_DIR}/layers/check_layers_test.cmake)
+
+# The fault table of docs/safety.md is generated (softankle faults --markdown, scripts/update-fault-table.sh): the
+# check runs the whole matrix and fails when the text between the markers differs from what it prints.
+if(TARGET softankle_cli)
+  add_test(NAME FaultTable.TheDocsTableIsTheBuilds
+           COMMAND ${CMAKE_COMMAND} -DSOFTANKLE=$<TARGET_FILE:softankle_cli> -DDOC=${PROJECT_SOURCE_DIR}/docs/safety.md
+                   -DWORK=${CMAKE_CURRENT_BINARY_DIR}/fault-table-check
+                   -P ${CMAKE_CURRENT_SOURCE_DIR}/runtime/fault_table_check.cmake)
+  set_tests_properties(FaultTable.TheDocsTableIsTheBuilds PROPERTIES TIMEOUT 600)
+endif()

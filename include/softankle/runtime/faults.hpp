@@ -106,13 +106,22 @@ struct FaultMatrixResult {
   int total = 0;
 };
 
-/// The matrix: at least 30 scenarios (per sensor channel drop-out, stuck, NaN, +-Inf, spike, drift; 1, 3, 10, 100
-/// lost cycles; late and reordered frames; supply loss, leaks, a burst muscle, a stuck valve; overruns 1.5x, 2x,
-/// 10x; a spasm; unsafe trajectory files; faulty controllers; the e-stop; nominal runs of every subject).
+/// The control period of every scenario's loop [s]; detection bounds and latencies are counted in it.
+inline constexpr double kFaultMatrixPeriodS = 1e-3;
+
+/// The matrix's catalogue (fault_catalogue.cpp): at least 30 scenarios (per sensor channel drop-out, stuck, NaN,
+/// +-Inf, spike, drift; 1, 3, 10, 100 lost cycles; late and reordered frames; supply loss, leaks, a burst muscle, a
+/// stuck valve; overruns 1.5x, 2x, 10x; a spasm; unsafe trajectory files; faulty controllers; the e-stop; nominal
+/// runs of every subject).
 std::vector<FaultScenario> fault_scenarios();
+/// The scenarios of fault_scenarios() whose name contains `only` ("" = all), in the catalogue's order.
+std::vector<FaultScenario> fault_scenarios_matching(const std::string& only);
+/// How a scenario passes when its criterion is empty: the sentence generated from its expectation, detection bound
+/// and tolerance.
+std::string default_criterion(const FaultScenario& scenario);
 /// Runs one scenario (allocates: setup and the trajectory; the loop itself does not).
 FaultCaseResult run_fault_scenario(const FaultScenario& scenario, const FaultMatrixOptions& options = {});
-/// Runs every scenario of fault_scenarios() whose name contains options.only; progress(done, total) after each.
+/// Runs every scenario of fault_scenarios_matching(options.only); progress(done, total) after each.
 FaultMatrixResult run_fault_matrix(const FaultMatrixOptions& options = {},
                                    const std::function<void(std::size_t, std::size_t)>& progress = {});
 /// Finds a scenario by name; throws std::invalid_argument if there is none.
