@@ -8,6 +8,7 @@
 #include "softankle/control/allocation.hpp"
 #include "softankle/model/kinematics.hpp"
 #include "softankle/model/muscle.hpp"
+#include "softankle/runtime/supervisor_rules.hpp"
 
 namespace softankle::runtime {
 
@@ -20,40 +21,9 @@ constexpr const char* kFaultNames[kFaultCodeCount] = {
     "pressure-limit", "force-limit",    "supply-low",      "pressure-tracking",     "torque-budget",
     "tracking-error", "command-rate", "record-failure"};
 
-constexpr const char* kAxisName[2] = {"theta", "phi"};
-constexpr const char* kAxisFkName[2] = {"theta_fk", "phi_fk"};
-constexpr const char* kAxisVsFk[2] = {"theta_vs_fk", "phi_vs_fk"};
-constexpr const char* kAxisDrift[2] = {"theta_drift", "phi_drift"};
-constexpr const char* kAxisRate[2] = {"theta_rate", "phi_rate"};
-constexpr const char* kAxisRef[2] = {"theta_ref", "phi_ref"};
-constexpr const char* kAxisRefRate[2] = {"theta_ref_rate", "phi_ref_rate"};
-constexpr const char* kAxisError[2] = {"theta_error", "phi_error"};
-constexpr const char* kAxisTauD[2] = {"tau_d_hat_theta", "tau_d_hat_phi"};
-constexpr const char* kTorqueName[2] = {"torque_x", "torque_y"};
-constexpr const char* kActuatorName[3] = {"actuator1", "actuator2", "actuator3"};
-constexpr const char* kPressureName[3] = {"pressure1", "pressure2", "pressure3"};
-constexpr const char* kForceName[3] = {"force1", "force2", "force3"};
-constexpr const char* kVoltageName[3] = {"voltage1", "voltage2", "voltage3"};
-constexpr const char* kStuckName[10] = {"theta",     "phi",       "actuator1", "actuator2", "actuator3",
-                                        "pressure1", "pressure2", "pressure3", "torque_x",  "torque_y"};
-
-bool finite_measurement(const Measurements& m) noexcept {
-  return std::isfinite(m.t_s) && m.angles_rad.allFinite() && m.actuator_m.allFinite() &&
-         m.pressure_pa.allFinite() && m.force_n.allFinite() && m.torque_nm.allFinite() && std::isfinite(m.supply_pa);
-}
-
-bool finite_command(const control::ControlOutput& c) noexcept {
-  return c.command.voltage_v.allFinite() && c.tau.allFinite() && c.tau_d_hat.allFinite() && c.force_n.allFinite() &&
-         c.pressure_cmd_pa.allFinite();
-}
-
 // Positive and finite (NaN fails).
 bool positive(double x) noexcept { return x > 0.0 && std::isfinite(x); }
 
-constexpr double kHuge = 1e300;  // a ratio for "beyond any limit" (a finite stand-in for infinity)
-
-// value / limit for a negative lower limit (both negative): 1 at the limit.
-double ratio_below(double value, double limit) noexcept { return limit < 0.0 ? value / limit : kHuge; }
 bool non_negative(double x) noexcept { return x >= 0.0 && std::isfinite(x); }
 
 // Bits of the rules that do not block acknowledge(): evaluated in kOk only (they concern the controller's use of
@@ -163,25 +133,23 @@ const SupervisorConfig& checked(const SupervisorConfig& c) {
 
 Supervisor::Supervisor(const SupervisorConfig& cfg)
     : cfg_(checked(cfg)), home_lengths_(model::home_lengths(cfg_.robot.geometry)) {
-  q_lo_ = cfg_.rom.lower() + Vec2::Constant(cfg_.angle_margin_rad);
-  q_hi_ = cfg_.rom.upper() - Vec2::Constant(cfg_.angle_margin_rad);
+  limits_.lo = cfg_.rom.lower() + Vec2::Constant(cfg_.angle_margin_rad);
+  limits_.hi = cfg_.rom.upper() - Vec2::Constant(cfg_.angle_margin_rad);
   v_cmd_max_ = model::valve_voltage_from_pressure(cfg_.robot.valve, cfg_.pressure_command_max_pa);
-  for (auto& q : q_ring_) q.setZero();
+  for (auto& q : window_.q) q.setZero();
   reset(Measurements{});
   initialised_ = false;
 }
 
 void Supervisor::reset(const Measurements& first) noexcept {
   initialised_ = true;
-  const bool finite = finite_measurement(first);
+  const bool finite = detail::finite_measurement(first);
   last_ = first;
   have_last_ = finite;
-  ring_head_ = 0;
-  ring_count_ = 0;
   if (finite) {
-    q_ring_[0] = first.angles_rad;
-    t_ring_[0] = first.t_s;
-    ring_count_ = 1;
+    window_.restart(first.angles_rad, first.t_s);
+  } else {
+    window_.restart();
   }
   fk_q_ = first.angles_rad.allFinite() ? first.angles_rad : Vec2::Zero();
   fk_ok_ = false;
@@ -193,11 +161,11 @@ void Supervisor::reset(const Measurements& first) noexcept {
     fk_ok_ = fk.converged;
     if (fk.converged) fk_q_ = fk.q;
   }
-  fk_bad_count_ = 0;
-  drift_.setZero();
-  pressure_count_ = force_count_ = supply_count_ = overrun_count_ = stale_count_ = 0;
-  for (double& r : residual_time_) r = 0.0;
-  ft_time_ = td_time_ = tracking_time_ = rate_clip_time_ = 0.0;
+  fk_agreement_ = detail::FkAgreement{};
+  muscle_ = detail::MuscleState{};
+  overrun_count_ = stale_count_ = 0;
+  ft_time_ = rate_clip_time_ = 0.0;
+  use_ = detail::ControllerUseState{};
   clean_cycles_ = 0;
   last_vent_ = false;
   // The valve model and the held output start at the measured pressures.
@@ -210,23 +178,13 @@ void Supervisor::reset(const Measurements& first) noexcept {
   }
   // Stuck detection starts from the first values and witnesses.
   const Vec3 x_ik = home_lengths_ - model::wire_lengths(cfg_.robot.geometry, fk_q_);
-  const double values[kStuckChannels] = {first.angles_rad[0],  first.angles_rad[1],  first.actuator_m[0],
-                                         first.actuator_m[1],  first.actuator_m[2],  first.pressure_pa[0],
-                                         first.pressure_pa[1], first.pressure_pa[2], first.torque_nm[0],
-                                         first.torque_nm[1]};
-  const double witness[kStuckChannels] = {fk_q_[0],      fk_q_[1],      x_ik[0],       x_ik[1],
-                                          x_ik[2],       p_model_[0],   p_model_[1],   p_model_[2],
-                                          first.angles_rad[0], first.angles_rad[1]};
-  for (int c = 0; c < kStuckChannels; ++c) {
-    stuck_value_[c] = values[c];
-    stuck_witness_[c] = witness[c];
-    stuck_count_[c] = 0;
-  }
+  double values[detail::kStuckChannels], witness[detail::kStuckChannels];
+  detail::stuck_channels(first, fk_q_, x_ik, p_model_, values, witness);
+  detail::restart_stuck(values, witness, &stuck_);
 }
 
-void Supervisor::note(FaultCode code, double ratio) noexcept {
-  double& p = peak_ratio_[static_cast<int>(code)];
-  if (!(ratio <= p)) p = std::isfinite(ratio) ? ratio : kHuge;
+detail::RuleSink Supervisor::sink(detail::Trip* first) noexcept {
+  return detail::RuleSink(first, &report_.active, peak_ratio_);
 }
 
 double Supervisor::peak_ratio(FaultCode c) const noexcept {
@@ -236,11 +194,6 @@ double Supervisor::peak_ratio(FaultCode c) const noexcept {
 
 void Supervisor::clear_peaks() noexcept {
   for (double& p : peak_ratio_) p = 0.0;
-}
-
-void Supervisor::raise(Trip* first, FaultCode code, const char* signal, double value, double limit) noexcept {
-  report_.active |= fault_bit(code);
-  if (first->code == FaultCode::kNone) *first = Trip{code, signal, value, limit};
 }
 
 void Supervisor::update_valve_model(const Vec3& voltage, bool vent, double dt) noexcept {
@@ -257,7 +210,7 @@ void Supervisor::update_valve_model(const Vec3& voltage, bool vent, double dt) n
   }
 }
 
-void Supervisor::evaluate_measurement(const Measurements& m, Trip* first) noexcept {
+void Supervisor::evaluate_measurement(const Measurements& m, detail::RuleSink& sink) noexcept {
   const model::RobotParams& rp = cfg_.robot;
   double elapsed = have_last_ ? m.t_s - last_.t_s : cfg_.period_s;
   if (!(elapsed > 0.0)) elapsed = cfg_.period_s;
@@ -272,290 +225,36 @@ void Supervisor::evaluate_measurement(const Measurements& m, Trip* first) noexce
   fk_ok_ = fk.converged;
   if (fk_ok_) fk_q_ = fk.q;
 
-  // Spikes: a jump between fresh samples larger than noise + the fastest physical motion.
-  if (have_last_) {
-    for (int i = 0; i < 2; ++i) {
-      const double jump = std::abs(m.angles_rad[i] - last_.angles_rad[i]);
-      const double lim = cfg_.spike_angle_rad + cfg_.spike_angle_rate_rad_s * elapsed;
-      note(FaultCode::kSensorSpike, jump / lim);
-      if (jump > lim) raise(first, FaultCode::kSensorSpike, kAxisName[i], jump, lim);
-    }
-    for (int i = 0; i < 3; ++i) {
-      const double jump = std::abs(m.actuator_m[i] - last_.actuator_m[i]);
-      const double lim = cfg_.spike_actuator_m + cfg_.spike_actuator_rate_m_s * elapsed;
-      note(FaultCode::kSensorSpike, jump / lim);
-      if (jump > lim) raise(first, FaultCode::kSensorSpike, kActuatorName[i], jump, lim);
-    }
-    for (int i = 0; i < 3 && cfg_.pressure_monitors; ++i) {
-      const double jump = std::abs(m.pressure_pa[i] - last_.pressure_pa[i]);
-      const double lim = cfg_.spike_pressure_pa + cfg_.spike_pressure_rate_pa_s * elapsed;
-      note(FaultCode::kSensorSpike, jump / lim);
-      if (jump > lim) raise(first, FaultCode::kSensorSpike, kPressureName[i], jump, lim);
-    }
-  }
-
-  // Stuck: bit-identical while an independent witness moved (robust to quantisation: a still platform whose
-  // readings sit on one code does not move its witness either).
+  if (have_last_) detail::spike_rules(cfg_, m, last_, elapsed, sink);
   {
     const Vec3 x_ik = home_lengths_ - model::wire_lengths(rp.geometry, m.angles_rad);
-    const double values[kStuckChannels] = {m.angles_rad[0],  m.angles_rad[1],  m.actuator_m[0], m.actuator_m[1],
-                                           m.actuator_m[2],  m.pressure_pa[0], m.pressure_pa[1], m.pressure_pa[2],
-                                           m.torque_nm[0],   m.torque_nm[1]};
-    const double witness[kStuckChannels] = {fk_q_[0], fk_q_[1],      x_ik[0],       x_ik[1],         x_ik[2],
-                                            p_model_[0], p_model_[1], p_model_[2], m.angles_rad[0], m.angles_rad[1]};
-    const double threshold[kStuckChannels] = {
-        cfg_.stuck_angle_witness_rad,    cfg_.stuck_angle_witness_rad,    cfg_.stuck_actuator_witness_m,
-        cfg_.stuck_actuator_witness_m,   cfg_.stuck_actuator_witness_m,   cfg_.stuck_pressure_witness_pa,
-        cfg_.stuck_pressure_witness_pa,  cfg_.stuck_pressure_witness_pa,  cfg_.stuck_torque_witness_rad,
-        cfg_.stuck_torque_witness_rad};
-    for (int c = 0; c < kStuckChannels; ++c) {
-      const bool witness_valid = (c >= 2) || fk_ok_;
-      if (c >= 8 && !(cfg_.check_ft_stuck && cfg_.ft_sensor)) continue;
-      if (c >= 5 && c < 8 && !cfg_.pressure_monitors) continue;
-      if (values[c] != stuck_value_[c]) {
-        stuck_value_[c] = values[c];
-        stuck_count_[c] = 0;
-        if (witness_valid) stuck_witness_[c] = witness[c];
-        continue;
-      }
-      if (stuck_count_[c] < cfg_.stuck_min_cycles) ++stuck_count_[c];
-      if (!witness_valid) continue;
-      const double moved = std::abs(witness[c] - stuck_witness_[c]);
-      if (stuck_count_[c] >= cfg_.stuck_min_cycles) note(FaultCode::kSensorStuck, moved / threshold[c]);
-      if (stuck_count_[c] >= cfg_.stuck_min_cycles && moved > threshold[c])
-        raise(first, FaultCode::kSensorStuck, kStuckName[c], moved, threshold[c]);
-    }
+    double values[detail::kStuckChannels], witness[detail::kStuckChannels];
+    detail::stuck_channels(m, fk_q_, x_ik, p_model_, values, witness);
+    detail::stuck_rules(cfg_, values, witness, fk_ok_, &stuck_, sink);
   }
-
-  // Goniometers vs FK: a large disagreement (or FK failing) for several samples, and a slow drift.
-  {
-    bool bad = !fk_ok_;
-    const char* sig = "fk_residual";
-    double val = fk.residual_m, lim = cfg_.fk_residual_limit_m;
-    Vec2 r = Vec2::Zero();
-    note(FaultCode::kFkDisagreement, fk.residual_m / cfg_.fk_residual_limit_m);
-    if (fk_ok_) {
-      r = m.angles_rad - fk.q;
-      note(FaultCode::kFkDisagreement, r.cwiseAbs().maxCoeff() / cfg_.fk_disagreement_rad);
-      for (int i = 0; i < 2; ++i) {
-        if (std::abs(r[i]) > cfg_.fk_disagreement_rad) {
-          bad = true;
-          sig = kAxisVsFk[i];
-          val = r[i];
-          lim = cfg_.fk_disagreement_rad;
-        }
-      }
-      const double a = 1.0 - std::exp(-elapsed / cfg_.drift_time_constant_s);
-      drift_ += a * (r - drift_);
-      note(FaultCode::kSensorDrift, drift_.cwiseAbs().maxCoeff() / cfg_.drift_limit_rad);
-      for (int i = 0; i < 2; ++i) {
-        if (std::abs(drift_[i]) > cfg_.drift_limit_rad)
-          raise(first, FaultCode::kSensorDrift, kAxisDrift[i], drift_[i], cfg_.drift_limit_rad);
-      }
-    }
-    fk_bad_count_ = bad ? fk_bad_count_ + 1 : 0;
-    if (bad) report_.active |= fault_bit(FaultCode::kFkDisagreement);
-    if (fk_bad_count_ >= cfg_.fk_disagreement_cycles) raise(first, FaultCode::kFkDisagreement, sig, val, lim);
-  }
-
-  // Angles: goniometers, and FK as a second opinion.
-  for (int i = 0; i < 2; ++i) {
-    const double q = m.angles_rad[i];
-    const double mid = 0.5 * (q_lo_[i] + q_hi_[i]), half = 0.5 * (q_hi_[i] - q_lo_[i]);
-    note(FaultCode::kAngleLimit, std::abs(q - mid) / half);
-    if (fk_ok_) note(FaultCode::kAngleLimit, std::abs(fk_q_[i] - mid) / half);
-    if (!(q_lo_[i] <= q)) raise(first, FaultCode::kAngleLimit, kAxisName[i], q, q_lo_[i]);
-    if (!(q <= q_hi_[i])) raise(first, FaultCode::kAngleLimit, kAxisName[i], q, q_hi_[i]);
-    if (fk_ok_) {
-      const double qf = fk_q_[i];
-      if (!(q_lo_[i] <= qf)) raise(first, FaultCode::kAngleLimit, kAxisFkName[i], qf, q_lo_[i]);
-      if (!(qf <= q_hi_[i])) raise(first, FaultCode::kAngleLimit, kAxisFkName[i], qf, q_hi_[i]);
-    }
-  }
-
-  // Speed from successive fresh angles over a window.
-  ring_head_ = (ring_head_ + 1) % (kMaxWindow + 1);
-  q_ring_[ring_head_] = m.angles_rad;
-  t_ring_[ring_head_] = m.t_s;
-  ring_count_ = std::min(ring_count_ + 1, kMaxWindow + 1);
-  const int n = cfg_.velocity_window_cycles;
-  if (ring_count_ > n) {
-    const int tail = (ring_head_ - n + (kMaxWindow + 1)) % (kMaxWindow + 1);
-    const double span = t_ring_[ring_head_] - t_ring_[tail];
-    if (span > 0.0) {
-      const Vec2 v = (q_ring_[ring_head_] - q_ring_[tail]) / span;
-      note(FaultCode::kVelocityLimit, v.cwiseAbs().maxCoeff() / cfg_.velocity_limit_rad_s);
-      for (int i = 0; i < 2; ++i) {
-        if (!(std::abs(v[i]) <= cfg_.velocity_limit_rad_s))
-          raise(first, FaultCode::kVelocityLimit, kAxisRate[i], v[i], cfg_.velocity_limit_rad_s);
-      }
-    }
-  }
-
-  // Pressures (plausible range), forces (nominal model at the measured contraction), supply.
-  if (cfg_.pressure_monitors) {
-    int worst = -1;
-    for (int i = 0; i < 3; ++i) {
-      const double p = m.pressure_pa[i];
-      note(FaultCode::kPressureLimit,
-           p >= 0.0 ? p / cfg_.pressure_measured_max_pa : ratio_below(p, cfg_.pressure_measured_min_pa));
-      if (!(cfg_.pressure_measured_min_pa <= p && p <= cfg_.pressure_measured_max_pa)) worst = i;
-    }
-    pressure_count_ = worst >= 0 ? pressure_count_ + 1 : 0;
-    if (worst >= 0) {
-      const double p = m.pressure_pa[worst];
-      const double lim =
-          p > cfg_.pressure_measured_max_pa ? cfg_.pressure_measured_max_pa : cfg_.pressure_measured_min_pa;
-      report_.active |= fault_bit(FaultCode::kPressureLimit);
-      if (pressure_count_ >= cfg_.pressure_limit_cycles)
-        raise(first, FaultCode::kPressureLimit, kPressureName[worst], p, lim);
-    }
-  }
-  if (cfg_.pressure_monitors) {
-    const Vec3 kappa = control::measured_contraction(rp.muscle, m.actuator_m);
-    int worst = -1;
-    double worst_f = 0.0;
-    for (int i = 0; i < 3; ++i) {
-      const double f = model::muscle_force(rp.muscle, m.pressure_pa[i], kappa[i]) *
-                       rp.muscle_force_scale[static_cast<std::size_t>(i)];
-      note(FaultCode::kForceLimit, f / cfg_.force_measured_max_n);
-      if (!(f <= cfg_.force_measured_max_n) && (worst < 0 || f > worst_f)) {
-        worst = i;
-        worst_f = f;
-      }
-    }
-    force_count_ = worst >= 0 ? force_count_ + 1 : 0;
-    if (worst >= 0) {
-      report_.active |= fault_bit(FaultCode::kForceLimit);
-      if (force_count_ >= cfg_.force_limit_cycles)
-        raise(first, FaultCode::kForceLimit, kForceName[worst], worst_f, cfg_.force_measured_max_n);
-    }
-  }
-  {
-    const bool low = !(m.supply_pa >= cfg_.supply_min_pa);
-    note(FaultCode::kSupplyLow,
-         m.supply_pa > 0.0 ? cfg_.supply_min_pa / m.supply_pa : (cfg_.supply_min_pa > 0.0 ? kHuge : 0.0));
-    supply_count_ = low ? supply_count_ + 1 : 0;
-    if (low) {
-      report_.active |= fault_bit(FaultCode::kSupplyLow);
-      if (supply_count_ >= cfg_.supply_low_cycles)
-        raise(first, FaultCode::kSupplyLow, "supply", m.supply_pa, cfg_.supply_min_pa);
-    }
-  }
-  // Pressure tracking: the measured pressures against a nominal valve model of the commands that went out.
-  for (int i = 0; i < 3 && cfg_.pressure_monitors; ++i) {
-    const double r = m.pressure_pa[i] - p_model_[i];
-    note(FaultCode::kPressureTracking, std::abs(r) / cfg_.pressure_residual_limit_pa);
-    if (std::abs(r) > cfg_.pressure_residual_limit_pa) {
-      residual_time_[i] += elapsed;
-      report_.active |= fault_bit(FaultCode::kPressureTracking);
-      if (residual_time_[i] >= cfg_.pressure_residual_time_s)
-        raise(first, FaultCode::kPressureTracking, kPressureName[i], r, cfg_.pressure_residual_limit_pa);
-    } else {
-      residual_time_[i] = 0.0;
-    }
-  }
-  // Interaction torque measured by the force/torque sensor (joint axes x, y).
-  if (cfg_.ft_sensor) {
-    const int i = std::abs(m.torque_nm[0]) >= std::abs(m.torque_nm[1]) ? 0 : 1;
-    const double tq = m.torque_nm[i];
-    note(FaultCode::kTorqueBudget, std::abs(tq) / cfg_.interaction_torque_budget_nm);
-    if (std::abs(tq) > cfg_.interaction_torque_budget_nm) {
-      ft_time_ += elapsed;
-      report_.active |= fault_bit(FaultCode::kTorqueBudget);
-      if (ft_time_ >= cfg_.interaction_torque_time_s)
-        raise(first, FaultCode::kTorqueBudget, kTorqueName[i], tq, cfg_.interaction_torque_budget_nm);
-    } else {
-      ft_time_ = 0.0;
-    }
-  }
+  detail::fk_rules(cfg_, fk, m.angles_rad, elapsed, &fk_agreement_, sink);
+  detail::angle_rules(limits_, m.angles_rad, fk_ok_, fk_q_, sink);
+  detail::velocity_rules(cfg_, m.angles_rad, m.t_s, &window_, sink);
+  detail::muscle_rules(cfg_, m, p_model_, elapsed, &muscle_, sink);
+  detail::interaction_torque_rules(cfg_, m.torque_nm, elapsed, &ft_time_, sink);
 }
 
-void Supervisor::evaluate(const SupervisorInput& in, double dt, bool fresh, Trip* first) noexcept {
-  const Measurements& m = in.meas;
-  if (in.estop) raise(first, FaultCode::kEstop, "estop", 1.0, 0.0);
-  if (!std::isfinite(in.t_s)) raise(first, FaultCode::kTiming, "t_s", in.t_s, 0.0);
-  if (!positive(in.dt_s)) raise(first, FaultCode::kTiming, "dt_s", in.dt_s, 0.0);
-
-  const bool meas_finite = finite_measurement(m);
-  if (!meas_finite) raise(first, FaultCode::kNonFiniteMeasurement, "measurement", 0.0, 0.0);
-  const bool ref_finite = in.ref.q.allFinite() && in.ref.qd.allFinite() && in.ref.qdd.allFinite();
-  if (!ref_finite) raise(first, FaultCode::kNonFiniteReference, "reference", 0.0, 0.0);
-  if (!finite_command(in.ctrl)) raise(first, FaultCode::kNonFiniteCommand, "controller_output", 0.0, 0.0);
-  if (!in.record_ok) {
-    report_.active |= fault_bit(FaultCode::kRecordFailure);
-    raise(first, FaultCode::kRecordFailure, "record", 0.0, 0.0);
-  }
-
-  // Communication: frames lost, stale, late or out of order.
-  if (!fresh) report_.active |= fault_bit(FaultCode::kCommWatchdog);
-  const auto limit_lost = static_cast<std::uint32_t>(cfg_.comm_max_lost_cycles);
-  note(FaultCode::kCommWatchdog, cfg_.comm_max_lost_cycles > 0
-                                     ? std::max<double>(stale_count_, in.lost_cycles) / cfg_.comm_max_lost_cycles
-                                     : (stale_count_ > 0 || in.lost_cycles > 0 ? kHuge : 0.0));
-  if (stale_count_ > cfg_.comm_max_lost_cycles)
-    raise(first, FaultCode::kCommWatchdog, "stale_frames", stale_count_, cfg_.comm_max_lost_cycles);
-  else if (in.lost_cycles > limit_lost)
-    raise(first, FaultCode::kCommWatchdog, "lost_cycles", in.lost_cycles, cfg_.comm_max_lost_cycles);
-
-  // Loop timing: one stall, or gross overruns in a row.
-  if (positive(in.dt_s)) {
-    if (in.dt_s >= cfg_.stall_s) raise(first, FaultCode::kLoopOverrun, "dt_s", in.dt_s, cfg_.stall_s);
-    const double gross = cfg_.overrun_factor * cfg_.period_s;
-    note(FaultCode::kLoopOverrun, in.dt_s / gross);
-    overrun_count_ = in.dt_s > gross ? overrun_count_ + 1 : 0;
-    if (overrun_count_ > 0) report_.active |= fault_bit(FaultCode::kLoopOverrun);
-    if (overrun_count_ >= cfg_.overrun_cycles) raise(first, FaultCode::kLoopOverrun, "dt_s", in.dt_s, gross);
-  }
-
-  // The reference itself: inside the angle limits, not too fast.
-  if (ref_finite) {
-    for (int i = 0; i < 2; ++i) {
-      const double q = in.ref.q[i];
-      const double mid = 0.5 * (q_lo_[i] + q_hi_[i]), half = 0.5 * (q_hi_[i] - q_lo_[i]);
-      note(FaultCode::kReferenceLimit, std::max(std::abs(q - mid) / half,
-                                                std::abs(in.ref.qd[i]) / cfg_.reference_speed_limit_rad_s));
-      if (!(q_lo_[i] <= q)) raise(first, FaultCode::kReferenceLimit, kAxisRef[i], q, q_lo_[i]);
-      if (!(q <= q_hi_[i])) raise(first, FaultCode::kReferenceLimit, kAxisRef[i], q, q_hi_[i]);
-      if (!(std::abs(in.ref.qd[i]) <= cfg_.reference_speed_limit_rad_s))
-        raise(first, FaultCode::kReferenceLimit, kAxisRefRate[i], in.ref.qd[i], cfg_.reference_speed_limit_rad_s);
-    }
-  }
-
-  if (fresh && meas_finite) evaluate_measurement(m, first);
-
+void Supervisor::evaluate(const SupervisorInput& in, double dt, bool fresh, detail::RuleSink& sink) noexcept {
+  const detail::InputValidity valid = detail::input_rules(in, sink);
+  detail::comm_rules(cfg_, fresh, stale_count_, in.lost_cycles, sink);
+  detail::overrun_rules(cfg_, in.dt_s, &overrun_count_, sink);
+  if (valid.reference_finite) detail::reference_rules(cfg_, limits_, in.ref, sink);
+  if (fresh && valid.measurement_finite) evaluate_measurement(in.meas, sink);
   // Rules about the controller's use of the platform: only while its output is passed.
   if (state_ == SafetyState::kOk) {
-    const Vec2& td = in.ctrl.tau_d_hat;
-    const int i = std::abs(td[0]) >= std::abs(td[1]) ? 0 : 1;
-    note(FaultCode::kTorqueBudget, std::abs(td[i]) / cfg_.disturbance_budget_nm);
-    if (std::abs(td[i]) > cfg_.disturbance_budget_nm) {
-      td_time_ += dt;
-      report_.active |= fault_bit(FaultCode::kTorqueBudget);
-      if (td_time_ >= cfg_.disturbance_time_s)
-        raise(first, FaultCode::kTorqueBudget, kAxisTauD[i], td[i], cfg_.disturbance_budget_nm);
-    } else {
-      td_time_ = 0.0;
-    }
-    if (cfg_.tracking_error_limit_rad > 0.0 && fresh && meas_finite && ref_finite) {
-      const Vec2 e = m.angles_rad - in.ref.q;
-      const int j = std::abs(e[0]) >= std::abs(e[1]) ? 0 : 1;
-      note(FaultCode::kTrackingError, std::abs(e[j]) / cfg_.tracking_error_limit_rad);
-      if (std::abs(e[j]) > cfg_.tracking_error_limit_rad) {
-        tracking_time_ += dt;
-        report_.active |= fault_bit(FaultCode::kTrackingError);
-        if (tracking_time_ >= cfg_.tracking_error_time_s)
-          raise(first, FaultCode::kTrackingError, kAxisError[j], e[j], cfg_.tracking_error_limit_rad);
-      } else {
-        tracking_time_ = 0.0;
-      }
-    }
+    detail::controller_use_rules(cfg_, in, dt, fresh, valid, &use_, sink);
   } else {
-    td_time_ = tracking_time_ = 0.0;
+    use_ = detail::ControllerUseState{};
   }
 }
 
-Vec3 Supervisor::output_from_controller(const SupervisorInput& in, double dt, std::uint32_t* clipped) noexcept {
+Vec3 Supervisor::output_from_controller(const SupervisorInput& in, double dt, std::uint32_t* clipped,
+                                        detail::RuleSink& sink) noexcept {
   const model::RobotParams& rp = cfg_.robot;
   Vec3 v = in.ctrl.command.voltage_v;
   const double max_step = cfg_.voltage_rate_limit_v_per_s * std::min(dt, cfg_.overrun_factor * cfg_.period_s);
@@ -563,7 +262,7 @@ Vec3 Supervisor::output_from_controller(const SupervisorInput& in, double dt, st
   for (int i = 0; i < 3; ++i) {
     // 1. rate limit from the last voltage sent
     const double d = v[i] - last_out_[i];
-    note(FaultCode::kCommandRate, max_step > 0.0 ? std::abs(d) / max_step : 0.0);
+    sink.note(FaultCode::kCommandRate, max_step > 0.0 ? std::abs(d) / max_step : 0.0);
     if (d > max_step) {
       v[i] = last_out_[i] + max_step;
       *clipped |= kClipRate;
@@ -621,9 +320,10 @@ ValveCommand Supervisor::check(const SupervisorInput& in, SupervisorReport* repo
   stale_count_ = fresh ? 0 : stale_count_ + 1;
   report_.fresh = fresh;
 
-  Trip first;
-  evaluate(in, dt, fresh, &first);
-  if (fresh && finite_measurement(m)) {
+  detail::Trip first;
+  detail::RuleSink rules = sink(&first);
+  evaluate(in, dt, fresh, rules);
+  if (fresh && detail::finite_measurement(m)) {
     last_ = m;
     have_last_ = true;
   }
@@ -639,23 +339,10 @@ ValveCommand Supervisor::check(const SupervisorInput& in, SupervisorReport* repo
       out.vent = true;
     } else {
       std::uint32_t clipped = kClipNone;
-      out.voltage_v = output_from_controller(in, dt, &clipped);
+      out.voltage_v = output_from_controller(in, dt, &clipped, rules);
       report_.clipped = clipped;
-      if ((clipped & kClipRate) != 0u) {
-        rate_clip_time_ += dt;
-        report_.active |= fault_bit(FaultCode::kCommandRate);
-      } else {
-        rate_clip_time_ = std::max(0.0, rate_clip_time_ - dt);
-      }
-      if (rate_clip_time_ >= cfg_.rate_clip_fault_time_s) {
-        int worst = 0;
-        for (int i = 1; i < 3; ++i) {
-          if (std::abs(in.ctrl.command.voltage_v[i] - last_out_[i]) >
-              std::abs(in.ctrl.command.voltage_v[worst] - last_out_[worst]))
-            worst = i;
-        }
-        raise(&first, FaultCode::kCommandRate, kVoltageName[worst], rate_clip_time_, cfg_.rate_clip_fault_time_s);
-      }
+      detail::command_rate_rules(cfg_, (clipped & kClipRate) != 0u, dt, in.ctrl.command.voltage_v, last_out_,
+                                 &rate_clip_time_, rules);
     }
   }
 
@@ -738,7 +425,7 @@ bool Supervisor::acknowledge() noexcept {
   if (clean_cycles_ < static_cast<std::uint32_t>(cfg_.ack_clean_cycles)) return false;
   state_ = SafetyState::kOk;
   fault_ = FaultCode::kNone;
-  latched_ = Trip{};
+  latched_ = detail::Trip{};
   text_[0] = '\0';
   reset(last_);
   // The valves were vented: the output restarts from 0 V (and rises at the rate limit).

@@ -18,6 +18,7 @@
 #include "softankle/model/params.hpp"
 #include "softankle/model/subject.hpp"
 #include "softankle/model/valve.hpp"
+#include "softankle/runtime/supervisor_state.hpp"
 
 namespace softankle::runtime {
 
@@ -227,55 +228,39 @@ class Supervisor {
   void clear_peaks() noexcept;
 
  private:
-  static constexpr int kMaxWindow = 64;
-  static constexpr int kStuckChannels = 10;  // theta, phi, x1..x3, p1..p3, torque_x, torque_y
-
-  struct Trip {
-    FaultCode code = FaultCode::kNone;
-    const char* signal = "";
-    double value = 0.0;
-    double limit = 0.0;
-  };
-  void raise(Trip* first, FaultCode code, const char* signal, double value, double limit) noexcept;
-  void note(FaultCode code, double ratio) noexcept;
-  void evaluate(const SupervisorInput& in, double dt, bool fresh, Trip* first) noexcept;
-  void evaluate_measurement(const Measurements& m, Trip* first) noexcept;
-  Vec3 output_from_controller(const SupervisorInput& in, double dt, std::uint32_t* clipped) noexcept;
+  detail::RuleSink sink(detail::Trip* first) noexcept;
+  void evaluate(const SupervisorInput& in, double dt, bool fresh, detail::RuleSink& sink) noexcept;
+  void evaluate_measurement(const Measurements& m, detail::RuleSink& sink) noexcept;
+  Vec3 output_from_controller(const SupervisorInput& in, double dt, std::uint32_t* clipped,
+                              detail::RuleSink& sink) noexcept;
   void update_valve_model(const Vec3& voltage, bool vent, double dt) noexcept;
 
   SupervisorConfig cfg_;
-  Vec3 home_lengths_ = Vec3::Zero();                // wire lengths at the home pose [m]
-  Vec2 q_lo_ = Vec2::Zero(), q_hi_ = Vec2::Zero();  // angle limits [rad]
-  double v_cmd_max_ = 0.0;                          // voltage of pressure_command_max_pa [V]
+  Vec3 home_lengths_ = Vec3::Zero();  // wire lengths at the home pose [m]
+  detail::AngleLimits limits_;        // angle limits [rad]
+  double v_cmd_max_ = 0.0;            // voltage of pressure_command_max_pa [V]
 
   bool initialised_ = false;
   SafetyState state_ = SafetyState::kOk;
   FaultCode fault_ = FaultCode::kNone;
   SupervisorReport report_;
-  Trip latched_;
+  detail::Trip latched_;
   std::uint64_t cycle_ = 0;
   double peak_ratio_[kFaultCodeCount] = {};
 
   // last fresh frame
   Measurements last_;
   bool have_last_ = false;
-  // velocity window of fresh samples
-  Vec2 q_ring_[kMaxWindow + 1];
-  double t_ring_[kMaxWindow + 1] = {};
-  int ring_head_ = 0, ring_count_ = 0;
-  // forward kinematics
-  Vec2 fk_q_ = Vec2::Zero();
+  // the rule families' state (supervisor_rules.hpp)
+  detail::VelocityWindow window_;
+  Vec2 fk_q_ = Vec2::Zero();  // forward kinematics, warm start and last solution
   bool fk_ok_ = false;
-  int fk_bad_count_ = 0;
-  Vec2 drift_ = Vec2::Zero();
-  // stuck detection
-  double stuck_value_[kStuckChannels] = {};
-  double stuck_witness_[kStuckChannels] = {};
-  int stuck_count_[kStuckChannels] = {};
-  // persistence counters
-  int pressure_count_ = 0, force_count_ = 0, supply_count_ = 0, overrun_count_ = 0, stale_count_ = 0;
-  double residual_time_[3] = {0.0, 0.0, 0.0};
-  double ft_time_ = 0.0, td_time_ = 0.0, tracking_time_ = 0.0, rate_clip_time_ = 0.0;
+  detail::FkAgreement fk_agreement_;
+  detail::StuckState stuck_;
+  detail::MuscleState muscle_;
+  int overrun_count_ = 0, stale_count_ = 0;
+  double ft_time_ = 0.0, rate_clip_time_ = 0.0;
+  detail::ControllerUseState use_;
   std::uint32_t clean_cycles_ = 0;
   // nominal valve model of the commands that went out (pressure tracking, pressure witness)
   model::DelayLine delay_[3];
