@@ -177,10 +177,9 @@ void Supervisor::reset(const Measurements& first) noexcept {
     last_out_[i] = p0 > 0.0 ? std::min(model::valve_voltage_from_pressure(cfg_.robot.valve, p0), v_cmd_max_) : 0.0;
   }
   // Stuck detection starts from the first values and witnesses.
-  const Vec3 x_ik = home_lengths_ - model::wire_lengths(cfg_.robot.geometry, fk_q_);
   double values[detail::kStuckChannels], witness[detail::kStuckChannels];
-  detail::stuck_channels(first, fk_q_, x_ik, p_model_, values, witness);
-  detail::restart_stuck(values, witness, &stuck_);
+  detail::stuck_channels(first, fk_q_, p_model_, values, witness);
+  detail::restart_stuck(values, witness, fk_q_, &stuck_);
 }
 
 detail::RuleSink Supervisor::sink(detail::Trip* first) noexcept {
@@ -227,10 +226,9 @@ void Supervisor::evaluate_measurement(const Measurements& m, detail::RuleSink& s
 
   if (have_last_) detail::spike_rules(cfg_, m, last_, elapsed, sink);
   {
-    const Vec3 x_ik = home_lengths_ - model::wire_lengths(rp.geometry, m.angles_rad);
     double values[detail::kStuckChannels], witness[detail::kStuckChannels];
-    detail::stuck_channels(m, fk_q_, x_ik, p_model_, values, witness);
-    detail::stuck_rules(cfg_, values, witness, fk_ok_, &stuck_, sink);
+    detail::stuck_channels(m, fk_q_, p_model_, values, witness);
+    detail::stuck_rules(cfg_, values, witness, m.angles_rad, home_lengths_, fk_ok_, &stuck_, sink);
   }
   detail::fk_rules(cfg_, fk, m.angles_rad, elapsed, &fk_agreement_, sink);
   detail::angle_rules(limits_, m.angles_rad, fk_ok_, fk_q_, sink);

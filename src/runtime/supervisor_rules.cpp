@@ -135,12 +135,12 @@ void spike_rules(const SupervisorConfig& cfg, const Measurements& m, const Measu
   }
 }
 
-void stuck_channels(const Measurements& m, const Vec2& fk_q, const Vec3& x_ik, const Vec3& p_model,
-                    double values[kStuckChannels], double witness[kStuckChannels]) noexcept {
+void stuck_channels(const Measurements& m, const Vec2& fk_q, const Vec3& p_model, double values[kStuckChannels],
+                    double witness[kStuckChannels]) noexcept {
   const double v[kStuckChannels] = {m.angles_rad[0],  m.angles_rad[1],  m.actuator_m[0], m.actuator_m[1],
                                     m.actuator_m[2],  m.pressure_pa[0], m.pressure_pa[1], m.pressure_pa[2],
                                     m.torque_nm[0],   m.torque_nm[1]};
-  const double w[kStuckChannels] = {fk_q[0],    fk_q[1],    x_ik[0],    x_ik[1],         x_ik[2],
+  const double w[kStuckChannels] = {fk_q[0],    fk_q[1],    0.0,        0.0,             0.0,
                                     p_model[0], p_model[1], p_model[2], m.angles_rad[0], m.angles_rad[1]};
   for (int c = 0; c < kStuckChannels; ++c) {
     values[c] = v[c];
@@ -148,38 +148,56 @@ void stuck_channels(const Measurements& m, const Vec2& fk_q, const Vec3& x_ik, c
   }
 }
 
-void restart_stuck(const double values[kStuckChannels], const double witness[kStuckChannels],
+void restart_stuck(const double values[kStuckChannels], const double witness[kStuckChannels], const Vec2& ik_pose,
                    StuckState* st) noexcept {
   for (int c = 0; c < kStuckChannels; ++c) {
     st->value[c] = values[c];
     st->witness[c] = witness[c];
     st->count[c] = 0;
   }
+  for (Vec2& q : st->ik_pose) q = ik_pose;
 }
 
 void stuck_rules(const SupervisorConfig& cfg, const double values[kStuckChannels],
-                 const double witness[kStuckChannels], bool fk_ok, StuckState* st, RuleSink& sink) noexcept {
+                 const double witness[kStuckChannels], const Vec2& ik_pose, const Vec3& home_lengths, bool fk_ok,
+                 StuckState* st, RuleSink& sink) noexcept {
   const double threshold[kStuckChannels] = {
       cfg.stuck_angle_witness_rad,   cfg.stuck_angle_witness_rad,   cfg.stuck_actuator_witness_m,
       cfg.stuck_actuator_witness_m,  cfg.stuck_actuator_witness_m,  cfg.stuck_pressure_witness_pa,
       cfg.stuck_pressure_witness_pa, cfg.stuck_pressure_witness_pa, cfg.stuck_torque_witness_rad,
       cfg.stuck_torque_witness_rad};
+  bool have_ik = false;
+  Vec3 x_ik = Vec3::Zero();  // the IK of ik_pose, once a transducer is compared
   for (int c = 0; c < kStuckChannels; ++c) {
     const bool witness_valid = (c >= 2) || fk_ok;
+    const bool transducer = c >= 2 && c < 5;
     if (c >= 8 && !(cfg.check_ft_stuck && cfg.ft_sensor)) continue;
     if (c >= 5 && c < 8 && !cfg.pressure_monitors) continue;
     if (values[c] != st->value[c]) {
       st->value[c] = values[c];
       st->count[c] = 0;
-      if (witness_valid) st->witness[c] = witness[c];
+      if (transducer) {
+        st->ik_pose[c - 2] = ik_pose;
+      } else if (witness_valid) {
+        st->witness[c] = witness[c];
+      }
       continue;
     }
     if (st->count[c] < cfg.stuck_min_cycles) ++st->count[c];
-    if (!witness_valid) continue;
-    const double moved = std::abs(witness[c] - st->witness[c]);
-    if (st->count[c] >= cfg.stuck_min_cycles) sink.note(FaultCode::kSensorStuck, moved / threshold[c]);
-    if (st->count[c] >= cfg.stuck_min_cycles && moved > threshold[c])
-      sink.raise(FaultCode::kSensorStuck, kStuckName[c], moved, threshold[c]);
+    if (!witness_valid || st->count[c] < cfg.stuck_min_cycles) continue;
+    double moved = 0.0;
+    if (transducer) {
+      if (!have_ik) {
+        x_ik = home_lengths - model::wire_lengths(cfg.robot.geometry, ik_pose);
+        have_ik = true;
+      }
+      const Vec3 x_then = home_lengths - model::wire_lengths(cfg.robot.geometry, st->ik_pose[c - 2]);
+      moved = std::abs(x_ik[c - 2] - x_then[c - 2]);
+    } else {
+      moved = std::abs(witness[c] - st->witness[c]);
+    }
+    sink.note(FaultCode::kSensorStuck, moved / threshold[c]);
+    if (moved > threshold[c]) sink.raise(FaultCode::kSensorStuck, kStuckName[c], moved, threshold[c]);
   }
 }
 

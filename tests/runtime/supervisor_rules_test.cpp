@@ -180,27 +180,35 @@ TEST(SupervisorRules, SpikeRulesTripOnAJumpBeyondNoiseAndMotion) {
 TEST(SupervisorRules, StuckRulesNeedAWitnessThatMoved) {
   SupervisorConfig cfg;
   cfg.check_ft_stuck = true;
-  const Vec3 x_ik = Vec3::Zero();
+  const Vec3 home = model::home_lengths(cfg.robot.geometry);
   const Vec3 p_model = Vec3::Constant(2e5);
   const Measurements m = healthy(cfg, Vec2(0.1, 0.05), 1.0);
   double values[kStuckChannels], witness[kStuckChannels];
-  stuck_channels(m, m.angles_rad, x_ik, p_model, values, witness);
+  stuck_channels(m, m.angles_rad, p_model, values, witness);
   StuckState st;
-  restart_stuck(values, witness, &st);
+  restart_stuck(values, witness, m.angles_rad, &st);
   // Every reading bit-identical, the witnesses still: a still platform is not stuck.
   RuleVerdict still;
   for (int k = 0; k < 2 * cfg.stuck_min_cycles; ++k) {
     RuleSink s = still.sink();
-    stuck_rules(cfg, values, witness, true, &st, s);
+    stuck_rules(cfg, values, witness, m.angles_rad, home, true, &st, s);
   }
   EXPECT_TRUE(still.quiet());
   // The pressure witness (the valve model) moves while pressure2 holds its value.
+  StuckState pst = st;
   double moved[kStuckChannels];
-  stuck_channels(m, m.angles_rad, x_ik, Vec3(2e5, 2e5 + 2 * cfg.stuck_pressure_witness_pa, 2e5), values, moved);
+  stuck_channels(m, m.angles_rad, Vec3(2e5, 2e5 + 2 * cfg.stuck_pressure_witness_pa, 2e5), values, moved);
   RuleVerdict stuck;
   RuleSink s = stuck.sink();
-  stuck_rules(cfg, values, moved, true, &st, s);
+  stuck_rules(cfg, values, moved, m.angles_rad, home, true, &pst, s);
   expect_trip(stuck, FaultCode::kSensorStuck, "pressure2");
+  // The transducers' witness, the IK of the goniometers, moves while their readings hold: a transducer is stuck
+  // (the goniometers' own witness, FK, is not valid here).
+  RuleVerdict ik;
+  RuleSink si = ik.sink();
+  stuck_rules(cfg, values, witness, m.angles_rad + Vec2(0.05, 0.0), home, false, &st, si);
+  EXPECT_EQ(ik.first.code, FaultCode::kSensorStuck);
+  EXPECT_EQ(std::string(ik.first.signal).rfind("actuator", 0), 0u) << ik.first.signal;
 }
 
 TEST(SupervisorRules, FkRulesTripOnDisagreementAfterTheirSamplesAndOnDrift) {

@@ -68,17 +68,19 @@ void reference_rules(const SupervisorConfig& cfg, const AngleLimits& lim, const 
 void spike_rules(const SupervisorConfig& cfg, const Measurements& m, const Measurements& last, double elapsed,
                  RuleSink& sink) noexcept;
 
-/// Each channel's reading and witness: the goniometers' FK angles, the transducers' IK of the goniometers (x_ik),
-/// the pressures' valve model, the F/T torques' angle of their axis.
-void stuck_channels(const Measurements& m, const Vec2& fk_q, const Vec3& x_ik, const Vec3& p_model,
-                    double values[kStuckChannels], double witness[kStuckChannels]) noexcept;
-/// Starts every channel at a reading and its witness (count 0).
-void restart_stuck(const double values[kStuckChannels], const double witness[kStuckChannels],
+/// Each channel's reading and witness: the goniometers' FK angles, the pressures' valve model, the F/T torques' angle
+/// of their axis. The transducers' witness is the IK of a pose (StuckState::ik_pose); their slots are 0 here.
+void stuck_channels(const Measurements& m, const Vec2& fk_q, const Vec3& p_model, double values[kStuckChannels],
+                    double witness[kStuckChannels]) noexcept;
+/// Starts every channel at a reading and its witness (count 0), the transducers' at the IK of ik_pose.
+void restart_stuck(const double values[kStuckChannels], const double witness[kStuckChannels], const Vec2& ik_pose,
                    StuckState* st) noexcept;
 /// sensor-stuck: a reading bit-identical for stuck_min_cycles samples while its witness moved by more than the
-/// channel's threshold (the goniometers' witness only while FK converges).
+/// channel's threshold (the goniometers' witness only while FK converges; the transducers' is the IK of ik_pose,
+/// the goniometer angles, from home_lengths, computed only for a transducer that is compared).
 void stuck_rules(const SupervisorConfig& cfg, const double values[kStuckChannels],
-                 const double witness[kStuckChannels], bool fk_ok, StuckState* st, RuleSink& sink) noexcept;
+                 const double witness[kStuckChannels], const Vec2& ik_pose, const Vec3& home_lengths, bool fk_ok,
+                 StuckState* st, RuleSink& sink) noexcept;
 
 /// fk-disagreement (|q - FK| beyond fk_disagreement_rad, or FK not converged, for fk_disagreement_cycles samples)
 /// and sensor-drift (the residual low-passed with drift_time_constant_s beyond drift_limit_rad).

@@ -32,6 +32,9 @@ struct StuckState {
   double value[kStuckChannels] = {};    ///< the channel's last reading
   double witness[kStuckChannels] = {};  ///< its witness when that reading came
   int count[kStuckChannels] = {};       ///< samples the reading has been bit-identical for (up to stuck_min_cycles)
+  /// The transducers' witness is the IK of the goniometer angles: the angles when their reading came (the IK is
+  /// computed only when a reading has been bit-identical long enough to be compared).
+  Vec2 ik_pose[3] = {Vec2::Zero(), Vec2::Zero(), Vec2::Zero()};
 };
 
 /// The goniometers against FK: samples in a row that disagreed (or FK failed), and the low-passed residual.
