@@ -189,7 +189,9 @@ void Loop::reset_stages(const Measurements& m) noexcept {
 }
 
 void Loop::handle_requests() noexcept {
-  if (ack_request_.exchange(false, std::memory_order_relaxed) && fault_latched_) {
+  // A plain load first: the locked exchange only when a request is there (most cycles have none).
+  if (ack_request_.load(std::memory_order_relaxed) && ack_request_.exchange(false, std::memory_order_relaxed) &&
+      fault_latched_) {
     bool ok = supervisor_.acknowledge();
     if (ok) ok = hw_.state() != HardwareState::kFaulted || hw_.acknowledge();
     if (ok) {
@@ -200,7 +202,8 @@ void Loop::handle_requests() noexcept {
       ++stats_.acknowledge_refused;
     }
   }
-  if (activate_request_.exchange(false, std::memory_order_relaxed) && !fault_latched_ && !stopping_ &&
+  if (activate_request_.load(std::memory_order_relaxed) &&
+      activate_request_.exchange(false, std::memory_order_relaxed) && !fault_latched_ && !stopping_ &&
       hw_.state() == HardwareState::kConfigured && hw_.activate()) {
     ++stats_.activations;
     first_cycle_ = true;  // reset the controller and the supervisor's histories from this cycle's sample
