@@ -9,21 +9,14 @@
 #include <unistd.h>
 
 #include <filesystem>
+#include "support/shell.hpp"
 
 namespace {
-struct Result {
-  int code;
-  std::string out;
-};
+using Result = softankle::test::ShellResult;
 /// Runs the command line; `merge_stderr` puts stderr into the output (for messages), else it is dropped (for JSON).
 Result run_cli(const std::string& args, bool merge_stderr) {
-  const std::string cmd = std::string(SOFTANKLE_CLI) + " " + args + (merge_stderr ? " 2>&1" : " 2>/dev/null");
-  std::FILE* p = ::popen(cmd.c_str(), "r");
-  std::string out;
-  std::array<char, 4096> buf{};
-  while (std::fgets(buf.data(), buf.size(), p) != nullptr) out += buf.data();
-  const int st = ::pclose(p);
-  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
+  return softankle::test::run_shell(std::string(SOFTANKLE_CLI) + " " + args +
+                                    (merge_stderr ? " 2>&1" : " 2>/dev/null"));
 }
 Result run(const std::string& args) { return run_cli(args, true); }
 Result run_stdout(const std::string& args) { return run_cli(args, false); }

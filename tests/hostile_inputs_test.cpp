@@ -21,25 +21,17 @@
 #include <sstream>
 #include <string>
 #include <vector>
+#include "support/shell.hpp"
 
 namespace {
 namespace fs = std::filesystem;
 
-struct Result {
-  int code;
-  std::string out;  ///< stdout and stderr
-};
+using Result = softankle::test::ShellResult;
 
 /// Runs `env_prefix softankle args` in a shell, stdin from /dev/null, killed after 60 s (exit code 137 or 124).
 Result run_cli(const std::string& args, const std::string& env_prefix = "") {
-  const std::string cmd =
-      env_prefix + " timeout -k 5 60 " + std::string(SOFTANKLE_CLI) + " " + args + " </dev/null 2>&1";
-  std::FILE* p = ::popen(cmd.c_str(), "r");
-  std::string out;
-  std::array<char, 4096> buf{};
-  while (std::fgets(buf.data(), buf.size(), p) != nullptr) out += buf.data();
-  const int st = ::pclose(p);
-  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
+  return softankle::test::run_shell(env_prefix + " timeout -k 5 60 " + std::string(SOFTANKLE_CLI) + " " + args +
+                                    " </dev/null 2>&1");
 }
 
 std::string quote(const std::string& s) { return "'" + s + "'"; }

@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <string>
 #include <vector>
+#include "support/shell.hpp"
 
 namespace {
 
@@ -33,18 +34,10 @@ TEST(FiniteNumber, LetsFiniteNumbersAndNonNumbersThrough) {
   EXPECT_EQ(check(""), "");
 }
 
-struct Result {
-  int code;
-  std::string out;
-};
+using Result = softankle::test::ShellResult;
 Result run(const std::string& args) {
-  const std::string cmd = "timeout -k 5 120 " + std::string(SOFTANKLE_CLI) + " " + args + " </dev/null 2>&1";
-  std::FILE* p = ::popen(cmd.c_str(), "r");
-  std::string out;
-  std::array<char, 4096> buf{};
-  while (std::fgets(buf.data(), buf.size(), p) != nullptr) out += buf.data();
-  const int st = ::pclose(p);
-  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
+  return softankle::test::run_shell("timeout -k 5 120 " + std::string(SOFTANKLE_CLI) + " " + args +
+                                    " </dev/null 2>&1");
 }
 
 // Every numeric option, in a command that is valid but for it ("X" is replaced by the value).
