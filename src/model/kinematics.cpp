@@ -9,29 +9,45 @@
 
 namespace softankle::model {
 
-Mat3 rotation(const Vec2& q) {
-  const double ct = std::cos(q[0]), st = std::sin(q[0]);
-  const double cp = std::cos(q[1]), sp = std::sin(q[1]);
+namespace {
+// R(θ, φ) = R_y(φ) R_x(θ) and its two partial derivatives, from the four sines and cosines (evaluated once by the
+// caller).
+struct Trig {
+  double ct, st, cp, sp;
+  explicit Trig(const Vec2& q) : ct(std::cos(q[0])), st(std::sin(q[0])), cp(std::cos(q[1])), sp(std::sin(q[1])) {}
+};
+
+inline Mat3 rotation_of(const Trig& c) {
   Mat3 R;
-  R << cp, sp * st, sp * ct,  //
-      0.0, ct, -st,           //
-      -sp, cp * st, cp * ct;
+  R << c.cp, c.sp * c.st, c.sp * c.ct,  //
+      0.0, c.ct, -c.st,                 //
+      -c.sp, c.cp * c.st, c.cp * c.ct;
   return R;
 }
 
+inline Mat3 d_rotation_d_theta(const Trig& c) {
+  Mat3 d;
+  d << 0.0, c.sp * c.ct, -c.sp * c.st,  //
+      0.0, -c.st, -c.ct,                //
+      0.0, c.cp * c.ct, -c.cp * c.st;
+  return d;
+}
+
+inline Mat3 d_rotation_d_phi(const Trig& c) {
+  Mat3 d;
+  d << -c.sp, c.cp * c.st, c.cp * c.ct,  //
+      0.0, 0.0, 0.0,                     //
+      -c.cp, -c.sp * c.st, -c.sp * c.ct;
+  return d;
+}
+}  // namespace
+
+Mat3 rotation(const Vec2& q) { return rotation_of(Trig(q)); }
+
 void rotation_derivatives(const Vec2& q, Mat3* dR_dtheta, Mat3* dR_dphi) {
-  const double ct = std::cos(q[0]), st = std::sin(q[0]);
-  const double cp = std::cos(q[1]), sp = std::sin(q[1]);
-  if (dR_dtheta != nullptr) {
-    *dR_dtheta << 0.0, sp * ct, -sp * st,  //
-        0.0, -st, -ct,                      //
-        0.0, cp * ct, -cp * st;
-  }
-  if (dR_dphi != nullptr) {
-    *dR_dphi << -sp, cp * st, cp * ct,  //
-        0.0, 0.0, 0.0,                  //
-        -cp, -sp * st, -sp * ct;
-  }
+  const Trig c(q);
+  if (dR_dtheta != nullptr) *dR_dtheta = d_rotation_d_theta(c);
+  if (dR_dphi != nullptr) *dR_dphi = d_rotation_d_phi(c);
 }
 
 Eigen::Matrix<double, 3, 2> angular_velocity_map(const Vec2& q) {
@@ -43,20 +59,11 @@ Eigen::Matrix<double, 3, 2> angular_velocity_map(const Vec2& q) {
 }
 
 void wire_lengths_and_jacobian(const Geometry& g, const Vec2& q, Vec3* lengths, Mat32* jacobian) {
-  // R and its derivatives (rotation(), rotation_derivatives()) from one evaluation of the four functions.
-  const double ct = std::cos(q[0]), st = std::sin(q[0]);
-  const double cp = std::cos(q[1]), sp = std::sin(q[1]);
-  Mat3 R;
-  R << cp, sp * st, sp * ct,  //
-      0.0, ct, -st,           //
-      -sp, cp * st, cp * ct;
-  Mat3 dRt, dRp;
-  dRt << 0.0, sp * ct, -sp * st,  //
-      0.0, -st, -ct,              //
-      0.0, cp * ct, -cp * st;
-  dRp << -sp, cp * st, cp * ct,  //
-      0.0, 0.0, 0.0,             //
-      -cp, -sp * st, -sp * ct;
+  // R and its derivatives from one evaluation of the four functions.
+  const Trig c(q);
+  const Mat3 R = rotation_of(c);
+  const Mat3 dRt = d_rotation_d_theta(c);
+  const Mat3 dRp = d_rotation_d_phi(c);
   for (int i = 0; i < 3; ++i) {
     const auto& b = g.b_moving[static_cast<std::size_t>(i)];
     const Vec3 L = R * b + g.P - g.B_fixed[static_cast<std::size_t>(i)];
