@@ -36,6 +36,8 @@ pkg_check_modules(SODIUM REQUIRED IMPORTED_TARGET libsodium>=1.0.18)
 pkg_check_modules(FFTW REQUIRED IMPORTED_TARGET fftw3>=3.3)
 # SQLiteCpp (Debian: libsqlitecpp-dev, over libsqlite3-dev) for the session layer's patient database (docs/sessions.md).
 find_package(SQLiteCpp 3 REQUIRED)
+# cpp-httplib (Debian: libcpp-httplib-dev) for the therapist's console (docs/console.md); a pkg-config file only.
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib>=0.11)
 
 add_library(softankle_warnings INTERFACE)
 target_compile_options(softankle_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
@@ -64,7 +66,7 @@ endif()
 # ---- the library, one static library per layer (docs/architecture.md) ----------------------------------------
 # Each layer links only the layers below it; cmake/check_layers.cmake fails the build when a file includes a header of
 # a layer above its own (or another layer's private header), so the order cannot rot silently.
-set(SOFTANKLE_LAYERS core model control sim runtime config experiment session)
+set(SOFTANKLE_LAYERS core model control sim runtime config experiment session console)
 set(previous "")
 foreach(layer ${SOFTANKLE_LAYERS})
   file(GLOB_RECURSE layer_sources CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/${layer}/*.cpp)
@@ -89,10 +91,11 @@ target_link_libraries(softankle_runtime PRIVATE nlohmann_json::nlohmann_json fmt
 target_link_libraries(softankle_config PRIVATE yaml-cpp fmt::fmt)
 target_link_libraries(softankle_experiment PRIVATE nlohmann_json::nlohmann_json fmt::fmt PkgConfig::FFTW)
 target_link_libraries(softankle_session PRIVATE SQLiteCpp nlohmann_json::nlohmann_json fmt::fmt)
+target_link_libraries(softankle_console PRIVATE PkgConfig::HTTPLIB nlohmann_json::nlohmann_json fmt::fmt)
 # The whole library: softankle::softankle.
 add_library(softankle INTERFACE)
 add_library(softankle::softankle ALIAS softankle)
-target_link_libraries(softankle INTERFACE softankle_session)
+target_link_libraries(softankle INTERFACE softankle_console)
 set_target_properties(softankle PROPERTIES EXPORT_NAME softankle)
 
 # The layer check, part of every build (and a test, which also shows that it catches an upward include).
@@ -133,6 +136,11 @@ install(TARGETS softankle ${SOFTANKLE_LAYER_TARGETS} EXPORT softankleTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(DIRECTORY include/softankle DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(DIRECTORY config scenarios protocols DESTINATION ${CMAKE_INSTALL_DATADIR}/softankle)
+# The console's pages, and uPlot from npm (scripts/install-deps.sh) beside them (docs/console.md).
+install(DIRECTORY web/ DESTINATION ${CMAKE_INSTALL_DATADIR}/softankle/web
+        PATTERN node_modules EXCLUDE PATTERN "package*.json" EXCLUDE PATTERN ".gitignore" EXCLUDE)
+install(FILES web/node_modules/uplot/dist/uPlot.iife.min.js web/node_modules/uplot/dist/uPlot.min.css
+        DESTINATION ${CMAKE_INSTALL_DATADIR}/softankle/web/vendor OPTIONAL)
 install(EXPORT softankleTargets NAMESPACE softankle:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/softankle)
 configure_package_config_file(cmake/softankleConfig.cmake.in ${PROJECT_BINARY_DIR}/softankleConfig.cmake
                               INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/softankle)

@@ -20,15 +20,11 @@ namespace {
 
 using session::Patient;
 
-// The options of a patient that add and edit share; edit changes only what is given.
+// The options of a patient that add and edit share (session::PatientChanges); edit changes only what is given.
 struct PatientOptions {
   std::string code;
   std::optional<std::string> side;
-  std::optional<double> mass_kg, height_m, foot_length_m;
-  std::optional<double> rom[4];
-  std::optional<double> limit[4];
-  std::optional<double> peak_speed, peak_assistance, peak_interaction;
-  std::optional<std::string> notes;
+  session::PatientChanges changes;
 
   void declare(CLI::App* sub, bool adding) {
     sub->add_option("--code", code, "the patient's pseudonymous code (1-32 of A-Z a-z 0-9 - _; no name needed)")
@@ -38,53 +34,42 @@ struct PatientOptions {
     auto num = [&](const char* name, std::optional<double>& v, const char* what) {
       return sub->add_option(name, v, what)->check(kFiniteNumber);
     };
-    auto* m = num("--mass-kg", mass_kg, "body mass [kg] (20 to 250)");
-    auto* h = num("--height-m", height_m, "body height [m] (1 to 2.3)");
+    auto* m = num("--mass-kg", changes.mass_kg, "body mass [kg] (20 to 250)");
+    auto* h = num("--height-m", changes.height_m, "body height [m] (1 to 2.3)");
     if (adding) {
       m->required();
       h->required();
     }
-    num("--foot-length-m", foot_length_m, "heel to toe [m] (0.15 to 0.35; default 0.152 x height, Winter)");
+    num("--foot-length-m", changes.foot_length_m, "heel to toe [m] (0.15 to 0.35; default 0.152 x height, Winter)");
     const auto& names = session::direction_names();
     for (int i = 0; i < 4; ++i) {
-      num(fmt::format("--rom-{}-deg", names[i]).c_str(), rom[i],
+      num(fmt::format("--rom-{}-deg", names[i]).c_str(), changes.rom[i],
           fmt::format("passive range of motion, {} [deg] (0 to 90; default {})", names[i],
                       session::AnatomicalRange{}[i])
               .c_str());
     }
     for (int i = 0; i < 4; ++i) {
-      num(fmt::format("--limit-{}-deg", names[i]).c_str(), limit[i],
+      num(fmt::format("--limit-{}-deg", names[i]).c_str(), changes.limit[i],
           fmt::format("the therapist's limit, {} [deg] (within the ROM and the robot's reach; default 80 % of "
                       "the ROM, within the reach)",
                       names[i])
               .c_str());
     }
-    num("--peak-speed-deg-s", peak_speed, "the therapist's peak speed [deg/s] (1 to 60; default 30)");
-    num("--peak-assistance-nm", peak_assistance, "the therapist's peak assistance torque [N m] (0 to 30; default 10)");
-    num("--peak-interaction-nm", peak_interaction,
+    num("--peak-speed-deg-s", changes.peak_speed_deg_s, "the therapist's peak speed [deg/s] (1 to 60; default 30)");
+    num("--peak-assistance-nm", changes.peak_assistance_nm,
+        "the therapist's peak assistance torque [N m] (0 to 30; default 10)");
+    num("--peak-interaction-nm", changes.peak_interaction_nm,
         "the supervisor's interaction-torque budget for this patient [N m] (5 to 40; default 25)");
-    sub->add_option("--notes", notes, "free text (at most 4000 characters; no names)");
+    sub->add_option("--notes", changes.notes, "free text (at most 4000 characters; no names)");
   }
 
-  // Applies what was given to p; a ROM given without its limit moves the limit with it when the limit was at the old ROM.
-  void apply(Patient* p) const {
-    if (side) session::parse_side(*side, &p->side);
-    if (mass_kg) p->mass_kg = *mass_kg;
-    if (height_m) p->height_m = *height_m;
-    if (foot_length_m) p->foot_length_m = *foot_length_m;
-    const session::RobotLimits robot;
-    for (int i = 0; i < 4; ++i) {
-      if (rom[i]) {
-        const bool limit_was_default = p->limits.range[i] == session::default_limit(p->rom[i], robot.range[i]);
-        p->rom[i] = *rom[i];
-        if (!limit[i] && limit_was_default) p->limits.range[i] = session::default_limit(p->rom[i], robot.range[i]);
-      }
-      if (limit[i]) p->limits.range[i] = *limit[i];
+  void apply(Patient* p, bool adding) {
+    if (side) {
+      session::Side sd = session::Side::kRight;
+      session::parse_side(*side, &sd);
+      changes.side = sd;
     }
-    if (peak_speed) p->limits.peak_speed_deg_s = *peak_speed;
-    if (peak_assistance) p->limits.peak_assistance_nm = *peak_assistance;
-    if (peak_interaction) p->limits.peak_interaction_nm = *peak_interaction;
-    if (notes) p->notes = *notes;
+    changes.apply(p, adding);
   }
 };
 
@@ -240,11 +225,7 @@ void add_session_commands(CLI::App& app, Registry& reg) {
   reg.on(add, [] {
     Patient p;
     p.code = add_opts.code;
-    const session::RobotLimits robot;
-    add_opts.apply(&p);
-    for (int i = 0; i < 4; ++i) {
-      if (!add_opts.limit[i]) p.limits.range[i] = session::default_limit(p.rom[i], robot.range[i]);
-    }
+    add_opts.apply(&p, /*adding=*/true);
     session::Database db(data_dir);
     const Patient stored = db.add_patient(p);
     if (json) {
@@ -266,7 +247,7 @@ void add_session_commands(CLI::App& app, Registry& reg) {
   reg.on(edit, [] {
     session::Database db(data_dir);
     Patient p = db.patient(edit_opts.code);
-    edit_opts.apply(&p);
+    edit_opts.apply(&p, /*adding=*/false);
     const Patient stored = db.update_patient(p);
     if (json) {
       std::puts(patient_json(stored).dump(2).c_str());
@@ -356,6 +337,13 @@ void add_session_commands(CLI::App& app, Registry& reg) {
       ->check(kFiniteNumber);
   run->add_option("--comm-timeout-ms", run_req.comm_timeout_ms, "the I/O link's watchdog (2 to 20 ms)")
       ->check(kFiniteNumber);
+  run->add_option("--range-fraction", run_req.adjust.range_fraction,
+                  "of the therapist's limit in each direction moved (0.1 to 1; default the protocol's)");
+  run->add_option("--speed-deg-s", run_req.adjust.peak_speed_deg_s,
+                  "fastest motion (1 to 60 deg/s, at most the patient's; default the protocol's)");
+  run->add_option("--repetitions", run_req.adjust.repetitions, "full cycles after the warm-up (1 to 500)");
+  run->add_option("--assistance-level", run_req.adjust.assistance_level,
+                  "assist-as-needed: the initial assistance level (within the protocol's levels, 0 to 1)");
   run->add_flag("--json", json, "print the outcome as JSON");
   reg.on(run, [] {
     run_req.data_dir = data_dir;

@@ -8,6 +8,7 @@ PACKAGES=(
   libeigen3-dev libyaml-cpp-dev libcli11-dev libfmt-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev googletest libbenchmark-dev
   libsodium-dev libfftw3-dev libsqlite3-dev libsqlitecpp-dev sqlite3
+  libcpp-httplib-dev chromium chromium-driver python3-selenium python3-pytest
   gnuplot-nox
   clang libclang-rt-14-dev
 )
@@ -17,11 +18,20 @@ missing=()
 for p in "${PACKAGES[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
+# npm for the console's one browser package (uPlot), unless a Node.js with its npm is installed already.
+command -v npm >/dev/null 2>&1 || missing+=(npm)
 if [ ${#missing[@]} -eq 0 ]; then
   echo "install-deps: all ${#PACKAGES[@]} packages already installed"
-  exit 0
+else
+  echo "install-deps: installing ${missing[*]}"
+  export DEBIAN_FRONTEND=noninteractive
+  $SUDO apt-get update -qq
+  $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
 fi
-echo "install-deps: installing ${missing[*]}"
-export DEBIAN_FRONTEND=noninteractive
-$SUDO apt-get update -qq
-$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+# The console's browser side: uPlot from web/package-lock.json (npm ci: exactly the locked version, checked against
+# the lock's integrity hash), served by the binary; nothing is fetched at run time.
+root="$(cd "$(dirname "$0")/.." && pwd)"
+if ! [ -f "$root/web/node_modules/uplot/dist/uPlot.iife.min.js" ]; then
+  echo "install-deps: npm ci in web/ (uPlot)"
+  (cd "$root/web" && npm ci --no-audit --no-fund --loglevel=error)
+fi

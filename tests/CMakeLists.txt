@@ -19,7 +19,7 @@ endif()
 add_executable(softankle_tests ${SOFTANKLE_TEST_SOURCES} ${CMAKE_CURRENT_SOURCE_DIR}/support/alloc_counter.cpp)
 target_include_directories(softankle_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(softankle_tests PRIVATE softankle GTest::gtest GTest::gtest_main GTest::gmock
-                      nlohmann_json::nlohmann_json yaml-cpp fmt::fmt softankle_warnings)
+                      nlohmann_json::nlohmann_json yaml-cpp fmt::fmt softankle_warnings PkgConfig::HTTPLIB)
 target_compile_definitions(softankle_tests PRIVATE SOFTANKLE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                            SOFTANKLE_CLI="$<$<TARGET_EXISTS:softankle_cli>:$<TARGET_FILE:softankle_cli>>")
 if(TARGET softankle_cli)

@@ -175,8 +175,10 @@ RunOutcome run_setup(sim::RunSetup setup, const RunRequest& req, const runtime::
   wo.fault_dir = req.out_dir;
   LogWriter writer(ring, *file, wo);
   RingSink sink(ring, /*wait_when_full=*/req.fast);
+  runtime::TeeSink tee(&sink, hooks.tap);
+  runtime::RecordSink* loop_sink = hooks.tap != nullptr ? static_cast<runtime::RecordSink*>(&tee) : &sink;
 
-  Loop loop(plan.loop, *clock, *hw, *plan.controller, plan.supervisor, plan.trajectory_ptr(), &sink);
+  Loop loop(plan.loop, *clock, *hw, *plan.controller, plan.supervisor, plan.trajectory_ptr(), loop_sink);
 
   // 3. Bring the robot up (configured: sensors read, vented; then active).
   std::string err;

@@ -66,6 +66,26 @@ AnatomicalRange to_anatomical(Side side, const model::RangeOfMotion& rom) noexce
   return r;
 }
 
+void PatientChanges::apply(Patient* p, bool adding, const RobotLimits& robot) const {
+  if (side) p->side = *side;
+  if (mass_kg) p->mass_kg = *mass_kg;
+  if (height_m) p->height_m = *height_m;
+  if (foot_length_m) p->foot_length_m = *foot_length_m;
+  for (int i = 0; i < 4; ++i) {
+    if (rom[i]) {
+      const bool limit_was_default = p->limits.range[i] == default_limit(p->rom[i], robot.range[i]);
+      p->rom[i] = *rom[i];
+      if (!limit[i] && limit_was_default) p->limits.range[i] = default_limit(p->rom[i], robot.range[i]);
+    }
+    if (limit[i]) p->limits.range[i] = *limit[i];
+    if (adding && !limit[i]) p->limits.range[i] = default_limit(p->rom[i], robot.range[i]);
+  }
+  if (peak_speed_deg_s) p->limits.peak_speed_deg_s = *peak_speed_deg_s;
+  if (peak_assistance_nm) p->limits.peak_assistance_nm = *peak_assistance_nm;
+  if (peak_interaction_nm) p->limits.peak_interaction_nm = *peak_interaction_nm;
+  if (notes) p->notes = *notes;
+}
+
 double default_limit(double rom_deg, double reach_deg) noexcept {
   return std::min(std::round(8.0 * rom_deg) / 10.0, reach_deg);
 }

@@ -274,12 +274,55 @@ void finish(Database& db, RecordedRun* r, const std::string& metrics_json) {
 
 }  // namespace detail
 
+void adjust_protocol(const ProtocolAdjust& a, config::Protocol* protocol) {
+  std::vector<Problem> p;
+  const bool sine = protocol->kind == config::ProtocolKind::kPaperSine;
+  const auto bad = [&](const char* key, const std::string& value, const std::string& expected) {
+    p.push_back(Problem{protocol->file, key, value, expected});
+  };
+  const auto path_only = [&](const char* key, const std::string& value) {
+    bad(key, value, fmt::format("a protocol with a path ({} has the paper's sine)", protocol->name));
+  };
+  if (a.range_fraction) {
+    const double v = *a.range_fraction;
+    if (sine) path_only("--range-fraction", fmt::format("{}", v));
+    else if (!(v >= 0.1 && v <= 1.0)) bad("--range-fraction", fmt::format("{}", v), "0.1 to 1");
+    else protocol->passive.range_fraction = v;
+  }
+  if (a.peak_speed_deg_s) {
+    const double v = *a.peak_speed_deg_s;
+    if (sine) path_only("--speed-deg-s", fmt::format("{}", v));
+    else if (!(v >= 1.0 && v <= 60.0)) bad("--speed-deg-s", fmt::format("{}", v), "1 to 60 deg/s");
+    else protocol->passive.peak_speed_deg_s = v;
+  }
+  if (a.repetitions) {
+    const int v = *a.repetitions;
+    if (sine) path_only("--repetitions", fmt::format("{}", v));
+    else if (!(v >= 1 && v <= 500)) bad("--repetitions", fmt::format("{}", v), "1 to 500");
+    else protocol->passive.repetitions = v;
+  }
+  if (a.assistance_level) {
+    const double v = *a.assistance_level;
+    const config::AssistanceSpec& as = protocol->assistance;
+    if (protocol->kind != config::ProtocolKind::kAssistAsNeeded) {
+      bad("--assistance-level", fmt::format("{}", v), "an assist-as-needed protocol");
+    } else if (!(v >= as.min_level && v <= as.max_level)) {
+      bad("--assistance-level", fmt::format("{}", v), fmt::format("{} to {} (the protocol's levels)", as.min_level,
+                                                                   as.max_level));
+    } else {
+      protocol->assistance.initial_level = v;
+    }
+  }
+  if (!p.empty()) throw Error(std::move(p));
+}
+
 SessionOutcome run_session(const SessionRequest& req, const SessionHooks& hooks) {
   // Everything that can be wrong, before anything is recorded or moves.
   Database db(req.data_dir);
   const Patient patient = db.patient(req.patient);
   const std::string protocol_file = config::resolve_protocol(req.protocol);
-  const config::Protocol protocol = config::load_protocol(protocol_file);
+  config::Protocol protocol = config::load_protocol(protocol_file);
+  adjust_protocol(req.adjust, &protocol);
   detail::check_request(req);
   SessionOutcome out;
   out.plan = plan_exercise(protocol, patient);

@@ -97,6 +97,9 @@ struct RunHooks {
   /// Called with the run's plan before the robot is brought up, to tighten it (a session adds the patient's limits
   /// to the supervisor's: docs/sessions.md). It may throw softankle::Error; nothing has moved yet.
   std::function<void(runtime::RunPlan&)> on_plan;
+  /// A sink that also gets every cycle's record, on the loop's thread (noexcept, allocation-free, bounded: the
+  /// console's stream, docs/console.md). Its health counts like the log's: an unhealthy tap stops the robot.
+  runtime::RecordSink* tap = nullptr;
 };
 
 struct RunOutcome {

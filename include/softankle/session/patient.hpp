@@ -81,6 +81,20 @@ struct Patient {
   std::string created_at, updated_at;   ///< ISO 8601 UTC, set by the database
 };
 
+/// Values to set on a patient: the command line's options (`patient add|edit`) and the console's fields, one for one
+/// (--mass-kg and mass_kg, --limit-inversion-deg and limit_inversion_deg, ...). What is not given stays as it is.
+struct PatientChanges {
+  std::optional<Side> side;
+  std::optional<double> mass_kg, height_m, foot_length_m;
+  std::optional<double> rom[4];    ///< in direction_names()' order [deg]
+  std::optional<double> limit[4];  ///< [deg]
+  std::optional<double> peak_speed_deg_s, peak_assistance_nm, peak_interaction_nm;
+  std::optional<std::string> notes;
+  /// Applies what is given to p. A ROM given without its limit moves the limit with it when the limit was the
+  /// default of the old ROM; `adding`: every limit not given is default_limit() of the ROM.
+  void apply(Patient* p, bool adding, const RobotLimits& robot = {}) const;
+};
+
 /// Every problem of a patient's values at once (keys named as the command line's options: "--mass-kg",
 /// "--limit-inversion-deg", ...), each with the value and the accepted range; the limits are checked against the
 /// patient's ROM and the robot's limits. Throws softankle::Error when there is any.

@@ -17,6 +17,22 @@
 
 namespace softankle::session {
 
+/// What the therapist changes of a protocol for one session (the console's setup page, `session run`'s options), each
+/// within the protocol file's accepted range; the plan is then checked against the patient's limits as always.
+struct ProtocolAdjust {
+  std::optional<double> range_fraction;    ///< of the therapist's limit in each direction moved (0.1 to 1) [-]
+  std::optional<double> peak_speed_deg_s;  ///< fastest motion (1 to 60; the plan holds it to the patient's) [deg/s]
+  std::optional<int> repetitions;          ///< full cycles after the warm-up (1 to 500) [-]
+  std::optional<double> assistance_level;  ///< assist-as-needed only: the initial assistance level (0 to 1) [-]
+  bool empty() const noexcept {
+    return !range_fraction && !peak_speed_deg_s && !repetitions && !assistance_level;
+  }
+};
+/// Applies `adjust` to `protocol`. Throws softankle::Error naming every value outside its range or not meant for the
+/// protocol's kind (keys as the command line's options: "--range-fraction", "--speed-deg-s", "--repetitions",
+/// "--assistance-level").
+void adjust_protocol(const ProtocolAdjust& adjust, config::Protocol* protocol);
+
 struct SessionRequest {
   std::string data_dir;             ///< "" = default_data_dir()
   std::string patient;              ///< the patient's code
@@ -29,6 +45,7 @@ struct SessionRequest {
   bool fast = false;                ///< simulated time, as fast as possible (sim backend only)
   double comm_timeout_ms = 0.0;     ///< the I/O link's watchdog (experiment::RunRequest)
   bool realtime_setup = true;       ///< mlockall + SCHED_FIFO when not fast
+  ProtocolAdjust adjust;            ///< the therapist's changes to the protocol for this session
 };
 
 /// What a session measured, in the patient's anatomical terms.
