@@ -46,3 +46,13 @@ if(TARGET softankle_cli)
                    -P ${CMAKE_CURRENT_SOURCE_DIR}/runtime/fault_table_check.cmake)
   set_tests_properties(FaultTable.TheDocsTableIsTheBuilds PROPERTIES TIMEOUT 600)
 endif()
+
+# The therapist's console in a real browser (tests/console/browser_test.py): headless Chromium and chromedriver from
+# Debian, driven by Selenium under Debian's own interpreter (/usr/bin/python3, which has python3-selenium and
+# python3-pytest; a python3 earlier on PATH may not). It fails, never skips, when the browser cannot start.
+if(TARGET softankle_cli)
+  add_test(NAME ConsoleBrowser.AddAssessRunEstopReloadAndKill
+           COMMAND /usr/bin/python3 -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/console/browser_test.py)
+  set_tests_properties(ConsoleBrowser.AddAssessRunEstopReloadAndKill PROPERTIES TIMEOUT 900 RUN_SERIAL TRUE
+    ENVIRONMENT "SOFTANKLE=$<TARGET_FILE:softankle_cli>;SOFTANKLE_SHOTS=${CMAKE_CURRENT_BINARY_DIR}/console-shots")
+endif()

@@ -354,7 +354,8 @@
       { name: 'foot_length_m', label: 'Foot length (m)', min: 0, max: 0.35, step: 0.005, hint: 'empty or 0 = estimated from the height, else 0.15 to 0.35 m' }
     ] },
     { group: 'Measured range of motion (degrees)', fields: DIRS.map(function (d) {
-      return { name: 'rom_' + d + '_deg', label: DIR_WORDS[d], min: 0, max: 90, step: 0.5, hint: '0 to 90°', required: true };
+      return { name: 'rom_' + d + '_deg', label: DIR_WORDS[d], min: 0, max: 90, step: 0.5,
+               hint: '0 to 90°; empty: a typical adult\'s until the range-of-motion assessment measures it' };
     }) },
     { group: 'Therapist\'s limits (degrees) — the robot never moves past these', fields: DIRS.map(function (d) {
       return { name: 'limit_' + d + '_deg', label: DIR_WORDS[d], min: 0, max: 90, step: 0.5, limitOf: d,
@@ -463,7 +464,7 @@
       input('side').value = 'right';
       input('foot_length_m').value = '0';
       input('peak_speed_deg_s').value = String(Math.min(30, robotPeak('peak_speed_deg_s', 60)));
-      input('peak_assistance_nm').value = String(Math.min(15, robotPeak('peak_assistance_nm', 30)));
+      input('peak_assistance_nm').value = String(Math.min(10, robotPeak('peak_assistance_nm', 30)));
       input('peak_interaction_nm').value = String(Math.min(25, robotPeak('peak_interaction_nm', 40)));
     }
     syncLimitMax();
