@@ -260,13 +260,29 @@
   function val(v) { return typeof v === 'number' && isFinite(v) ? v : NaN; }
 
   var frames = 0, lastReadoutAt = 0;
+  // From the robot's sample to the screen [ms]: the sample's age when the server sent it (loop clock) plus its time
+  // from the server to this frame (wall clock, same machine). The newest 512 frames, in a fixed array.
+  var LATENCY_CAP = 512, latencies = new Float64Array(LATENCY_CAP), latencyN = 0, latencySample = null;
   function drawFrame(now) {
     drawPending = false;
     if (!liveView) return;
     frames++;
     liveView.draw(now);
+    var s = latestSample;
+    if (s && s !== latencySample && typeof s.age_ms === 'number' && typeof s.wall_ms === 'number') {
+      latencySample = s;  // each sample once: a frame drawn without a new one measures nothing
+      latencies[latencyN % LATENCY_CAP] = s.age_ms + (Date.now() - s.wall_ms);
+      latencyN++;
+    }
   }
-  window.__softankleLive = { frames: function () { return frames; }, samples: function () { return sampleCount; } };
+  function latencyStats() {
+    var n = Math.min(latencyN, LATENCY_CAP);
+    var v = Array.prototype.slice.call(latencies, 0, n).sort(function (a, b) { return a - b; });
+    var q = function (p) { return n ? v[Math.min(n - 1, Math.floor(p * n))] : null; };
+    return { n: n, p50: q(0.5), p95: q(0.95), max: n ? v[n - 1] : null };
+  }
+  window.__softankleLive = { frames: function () { return frames; }, samples: function () { return sampleCount; },
+                             latency: latencyStats };
 
   // ------------------------------------------------------------------ event stream
   var stream = null, streamWatchdog = 0, lastStreamEvent = 0, streamRetry = 0, streamLost = false;

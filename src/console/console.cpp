@@ -318,12 +318,16 @@ struct Console::Impl {
     while (!stopping.load()) {
       const std::size_t n = ring.pop(batch.data(), batch.size());
       if (n > 0) {
+        double loop_now = -1.0;  // the loop's time now: each sample's age [s]
         {
           std::lock_guard<std::mutex> lock(job_mu);
           if (job) side = job->side;
+          if (job && job->loop != nullptr) loop_now = job->loop->live().t_s.load(std::memory_order_relaxed);
         }
+        const double wall_ms = std::chrono::duration<double, std::milli>(
+                                   std::chrono::system_clock::now().time_since_epoch()).count();
         std::string events;
-        for (std::size_t i = 0; i < n; ++i) events += sample_event(batch[i], side);
+        for (std::size_t i = 0; i < n; ++i) events += sample_event(batch[i], side, loop_now, wall_ms);
         broadcast.publish(std::move(events));
       }
       if (Clock::now() >= next_status) {
@@ -335,7 +339,7 @@ struct Console::Impl {
     }
   }
 
-  static std::string sample_event(const runtime::LogRecord& r, session::Side side) {
+  static std::string sample_event(const runtime::LogRecord& r, session::Side side, double loop_now, double wall_ms) {
     const session::AnatomicalPose a = session::to_anatomical(side, Vec2(r.q[0], r.q[1]));
     const session::AnatomicalPose d = session::to_anatomical(side, Vec2(r.q_d[0], r.q_d[1]));
     const double mirror = side == session::Side::kLeft ? -1.0 : 1.0;
@@ -350,6 +354,9 @@ struct Console::Impl {
            {"robot_torque_nm", anat(r.tau)},
            {"patient_torque_nm", anat(r.tau_d_hat)}};
     if (r.has_truth) j["patient_torque_true_nm"] = anat(r.tau_human);
+    // For the page's latency figure: the sample's age when sent (loop clock) and when it was sent (wall clock).
+    j["age_ms"] = loop_now >= r.t_s ? (loop_now - r.t_s) * 1e3 : 0.0;
+    j["wall_ms"] = wall_ms;
     return "event: sample\ndata: " + j.dump() + "\n\n";
   }
 

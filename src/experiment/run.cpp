@@ -316,6 +316,7 @@ RunOutcome run_setup(sim::RunSetup setup, const RunRequest& req, const runtime::
     j["period_ms"] = {{"min", s.min_period_s * 1e3}, {"max", s.max_period_s * 1e3}};
     j["max_latency_us"] = s.max_latency_s * 1e6;
     j["max_cycle_work_us"] = s.max_work_s * 1e6;
+    j["mean_cycle_work_us"] = s.total_work_s / static_cast<double>(s.cycles) * 1e6;
   }
   j["stop"] = {{"started_s", s.stop_started_s}, {"vented_s", s.vented_at_s},
                {"ramp_s", s.stop_started_s >= 0.0 && s.vented_at_s >= 0.0 ? s.vented_at_s - s.stop_started_s : -1.0}};

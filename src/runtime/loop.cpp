@@ -378,7 +378,9 @@ void Loop::cycle(double t, double dt) noexcept {
   ++cycle_;
   ++stats_.cycles;
   if (!clock_.simulated()) {
-    stats_.max_work_s = std::max(stats_.max_work_s, static_cast<double>(clock_.now_ns() - work_start) * 1e-9);
+    const double work_s = static_cast<double>(clock_.now_ns() - work_start) * 1e-9;
+    stats_.max_work_s = std::max(stats_.max_work_s, work_s);
+    stats_.total_work_s += work_s;
   }
 }
 

@@ -159,6 +159,10 @@ def test_add_assess_run_and_estop_a_session(browser, data_dir):
         shot(browser, "live")
         samples = browser.execute_script("return window.__softankleLive ? window.__softankleLive.samples() : 0")
         assert samples > 20 * 2.5, samples  # >= 20 Hz over the last 3 s
+        lat = browser.execute_script("return window.__softankleLive.latency()")
+        print(f"stream: robot sample to screen over {lat['n']} frames: median {lat['p50']:.1f} ms, "
+              f"95 % {lat['p95']:.1f} ms, max {lat['max']:.1f} ms")
+        assert lat["n"] > 30 and lat["p95"] <= 150.0, lat
         session_id = c.api("/api/status")["session"]["id"]
         browser.find_element(By.ID, "estop").click()
         wait(browser, 5).until(lambda d: d.execute_script("return window.__estopAnsweredAt") is not None)

@@ -141,6 +141,7 @@ struct LoopStats {
   double max_period_s = 0.0;
   double max_latency_s = 0.0;          ///< wake-up after the deadline [s]
   double max_work_s = 0.0;             ///< read..record of one cycle [s] (real clock only)
+  double total_work_s = 0.0;           ///< read..record summed over the cycles [s] (real clock only)
   double max_abs_error_rad = 0.0;      ///< max |q - q_d| over both axes while active [rad]
   double stop_started_s = -1.0;        ///< loop time of the protective stop (-1: none) [s]
   double vented_at_s = -1.0;           ///< loop time the stop (or fault) vented the valves [s]
