@@ -3,7 +3,7 @@
 name: circumduction
 description: Passive circumduction through 80 % of the patient's limits
 kind: passive-rom
-controller: abs-smc
+controller: abs-smc-bounded
 motion:
   axis: circumduction
   waveform: sine

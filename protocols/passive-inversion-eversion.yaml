@@ -2,7 +2,7 @@
 name: passive-inversion-eversion
 description: Passive inversion/eversion cycling to 80 % of the patient's limits, sine, 0.5 s at each end
 kind: passive-rom
-controller: abs-smc
+controller: abs-smc-bounded
 motion:
   axis: inversion-eversion
   waveform: sine

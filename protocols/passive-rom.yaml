@@ -4,7 +4,9 @@
 name: passive-rom
 description: Passive dorsi/plantarflexion cycling to 90 % of the patient's limits, minimum-jerk, 1 s at each end
 kind: passive-rom            # passive-rom | paper-sine
-controller: abs-smc          # config/controllers/<name>.yaml: abs-smc, bs-smc or pid
+controller: abs-smc-bounded  # config/controllers/<name>.yaml: abs-smc-bounded, abs-smc, bs-smc or pid (abs-smc
+                             # raises its switching gain for as long as it runs: after about 90 s of this path the
+                             # supervisor stops it for command-rate; docs/controllers.md, "Long sessions")
 approach_s: 3.0              # minimum-jerk from the resting pose to neutral before the exercise [s] (0.5 to 30)
 seed: 1                      # the simulated robot's and patient's noise [-]
 motion:

@@ -46,7 +46,7 @@ Protocol load_protocol(const std::string& path) {
     // The robot's side of active training is the interaction controller the protocol describes.
     p.controller = r.choice_or(root, "controller", {"interaction"}, "interaction");
   } else {
-    p.controller = r.choice_or(root, "controller", {"abs-smc", "bs-smc", "pid"}, "abs-smc");
+    p.controller = r.choice_or(root, "controller", {"abs-smc-bounded", "abs-smc", "bs-smc", "pid"}, "abs-smc-bounded");
   }
   p.approach_s = r.number_or(root, "approach_s", closed(0.5, 30.0), 3.0);
   p.seed = static_cast<std::uint64_t>(r.integer_or(root, "seed", 0, 2147483647, 1));

@@ -27,11 +27,12 @@ struct Served {
   test::TempDir dir{"softankle-console"};
   std::unique_ptr<Console> console;
   std::thread thread;
-  explicit Served(const std::string& listen = "127.0.0.1:0", double page_timeout_s = 1.0) {
+  explicit Served(const std::string& listen = "127.0.0.1:0", double page_timeout_s = 1.0, double abandon_s = 60.0) {
     ConsoleOptions o;
     o.data_dir = dir.str();
     o.listen = listen;
     o.page_timeout_s = page_timeout_s;
+    o.abandon_s = abandon_s;
     o.realtime_setup = false;
     console = std::make_unique<Console>(o);
     thread = std::thread([this] { console->serve(); });
@@ -310,6 +311,21 @@ TEST(Console, ALostPagePausesTheSessionAnotherResumesItAndTheEstopAbortsIt) {
   ASSERT_EQ(sessions.size(), 1u);
   EXPECT_EQ(sessions[0].status, session::SessionStatus::kAborted);
   EXPECT_EQ(sessions[0].rule, "estop");
+}
+
+TEST(Console, ASessionWhosePageNeverComesBackIsStopped) {
+  Served s("127.0.0.1:0", 0.3, 1.0);
+  auto c = s.client();
+  ASSERT_EQ(post(c, "/api/patients", patient("P001"))->status, 201);
+  auto r = post(c, "/api/session/start", json{{"client", "page-1"}, {"patient", "P001"}, {"protocol", "passive-rom"}});
+  ASSERT_EQ(r->status, 200) << r->body;
+  // No heartbeat ever: paused once the loop runs, then stopped a second later.
+  ASSERT_TRUE(wait_for(c, 10, [](const json& j) { return j["robot_state"] == "paused"; })) << status(c).dump();
+  ASSERT_TRUE(wait_for(c, 15, [](const json& j) { return j["session"].is_null() && !j["last"].is_null(); }))
+      << status(c).dump();
+  const json last = status(c)["last"];
+  EXPECT_EQ(last["status"], "stopped") << last.dump();
+  EXPECT_NE(last["detail"].get<std::string>().find("no page came back"), std::string::npos) << last.dump();
 }
 
 }  // namespace

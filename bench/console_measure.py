@@ -1,0 +1,124 @@
+"""What the therapist's console costs (docs/performance.md, "The console"): the loop's mean and largest cycle work
+for the same real-time session run by `softankle session run` (no console), by the console with no browser (a script
+sends the heartbeats), and by the console with two headless Chromium pages on the live view; the stream's latency
+from the robot's sample to the screen; the live page's JavaScript heap over a long session.
+
+    /usr/bin/python3 bench/console_measure.py --softankle build/ci/softankle [--seconds 60] [--memory-minutes 10]
+
+Debian's /usr/bin/python3 (python3-selenium); prints one JSON object. Each session: passive-rom for a simulated
+patient, real time with SCHED_FIFO (as root). Run it on a quiet machine: the figures are the loop's own timing.
+"""
+import argparse
+import json
+import os
+import subprocess
+import tempfile
+import threading
+import time
+import urllib.request
+
+from selenium import webdriver
+from selenium.webdriver.chrome.service import Service
+
+
+def api(url, path, body=None):
+    req = urllib.request.Request(url.rstrip("/") + path, method="GET" if body is None else "POST",
+                                 data=None if body is None else json.dumps(body).encode(),
+                                 headers={"Content-Type": "application/json"})
+    with urllib.request.urlopen(req, timeout=5) as r:
+        return json.loads(r.read())
+
+
+def repetitions_for(seconds):
+    # passive-rom at 15 deg/s over 90 % of 16/30 deg with 1-s holds: about 6.5 s a cycle (softankle session run).
+    return max(1, int(seconds / 6.5))
+
+
+def summary_of(data, session_id):
+    import sqlite3
+    con = sqlite3.connect(os.path.join(data, "softankle.db"))
+    d = con.execute("SELECT directory FROM session WHERE id = ?", (session_id,)).fetchone()[0]
+    con.close()
+    with open(os.path.join(d, "summary.json")) as f:
+        s = json.load(f)
+    return {"mean_cycle_work_us": s["mean_cycle_work_us"], "max_cycle_work_us": s["max_cycle_work_us"],
+            "cycles": s["cycles"], "overruns": s["overruns"], "max_latency_us": s["max_latency_us"]}
+
+
+def browser():
+    o = webdriver.ChromeOptions()
+    o.binary_location = "/usr/bin/chromium"
+    for a in ("--headless=new", "--no-sandbox", "--disable-dev-shm-usage", "--window-size=1280,1000",
+              "--enable-precise-memory-info"):
+        o.add_argument(a)
+    return webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=o)
+
+
+def console_session(sk, data, seconds, pages, memory_every_s=0.0):
+    proc = subprocess.Popen([sk, "console", "--data", data, "--listen", "127.0.0.1:0"], stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL, text=True)
+    url = proc.stdout.readline().strip()
+    drivers, out = [], {}
+    stop = threading.Event()
+    try:
+        client = "measure"
+        def heartbeats():
+            while not stop.is_set():
+                api(url, "/api/heartbeat", {"client": client})
+                stop.wait(0.2)
+
+        threading.Thread(target=heartbeats, daemon=True).start()
+        for _ in range(pages):
+            d = browser()
+            d.get(url + "#/live")
+            drivers.append(d)
+        r = api(url, "/api/session/start", {"client": client, "patient": "M1", "protocol": "passive-rom",
+                                           "repetitions": repetitions_for(seconds)})
+        memory = []
+        t0 = time.time()
+        while True:
+            st = api(url, "/api/status")
+            if st["session"] is None and st["last"] is not None:
+                break
+            if memory_every_s and drivers and time.time() - t0 >= len(memory) * memory_every_s:
+                memory.append(drivers[0].execute_script("return performance.memory.usedJSHeapSize") / 1e6)
+            time.sleep(0.5)
+        last = st["last"]
+        out = summary_of(data, last["id"])
+        out["status"] = last["status"]
+        if drivers:
+            out["latency_ms"] = drivers[0].execute_script("return window.__softankleLive.latency()")
+        if memory:
+            out["js_heap_MB"] = memory
+    finally:
+        stop.set()
+        for d in drivers:
+            d.quit()
+        proc.send_signal(2)
+        proc.wait(timeout=30)
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--softankle", default="build/ci/softankle")
+    ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--memory-minutes", type=float, default=0.0)
+    a = ap.parse_args()
+    res = {}
+    with tempfile.TemporaryDirectory() as data:
+        subprocess.run([a.softankle, "patient", "add", "--data", data, "--code", "M1", "--side", "right",
+                        "--mass-kg", "70", "--height-m", "1.7"], check=True, stdout=subprocess.DEVNULL)
+        out = subprocess.run([a.softankle, "session", "run", "passive-rom", "--patient", "M1", "--data", data,
+                              "--repetitions", str(repetitions_for(a.seconds)), "--json"],
+                             check=True, capture_output=True, text=True, stdin=subprocess.DEVNULL)
+        res["session_run"] = summary_of(data, json.loads(out.stdout)["session_id"])
+        res["console_no_browser"] = console_session(a.softankle, data, a.seconds, 0)
+        res["console_two_browsers"] = console_session(a.softankle, data, a.seconds, 2)
+        if a.memory_minutes > 0:
+            res["console_long"] = console_session(a.softankle, data, a.memory_minutes * 60.0, 1, memory_every_s=30.0)
+    print(json.dumps(res, indent=2))
+
+
+if __name__ == "__main__":
+    main()
