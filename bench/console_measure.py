@@ -30,8 +30,9 @@ def api(url, path, body=None):
 
 
 def repetitions_for(seconds):
-    # passive-rom at 15 deg/s over 90 % of 16/30 deg with 1-s holds: about 6.5 s a cycle (softankle session run).
-    return max(1, int(seconds / 6.5))
+    # passive-rom (15 deg/s to 90 % of 16 and 30 deg, 1-s holds) for the default patient: 10 repetitions, warm-up
+    # included, plan 121.4 s, about 11 s each (softankle session run).
+    return max(1, round(seconds / 11.0))
 
 
 def summary_of(data, session_id):
@@ -54,7 +55,7 @@ def browser():
     return webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=o)
 
 
-def console_session(sk, data, seconds, pages, memory_every_s=0.0):
+def console_session(sk, data, seconds, pages, memory_every_s=0.0, streams=0):
     proc = subprocess.Popen([sk, "console", "--data", data, "--listen", "127.0.0.1:0"], stdout=subprocess.PIPE,
                             stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL, text=True)
     url = proc.stdout.readline().strip()
@@ -68,6 +69,8 @@ def console_session(sk, data, seconds, pages, memory_every_s=0.0):
                 stop.wait(0.2)
 
         threading.Thread(target=heartbeats, daemon=True).start()
+        curls = [subprocess.Popen(["curl", "-sN", url + "api/stream"], stdout=subprocess.DEVNULL)
+                 for _ in range(streams)]
         for _ in range(pages):
             d = browser()
             d.get(url + "#/live")
@@ -86,12 +89,16 @@ def console_session(sk, data, seconds, pages, memory_every_s=0.0):
         last = st["last"]
         out = summary_of(data, last["id"])
         out["status"] = last["status"]
+        out["rule"] = last.get("rule", "")
+        out["detail"] = last.get("detail", "")
         if drivers:
             out["latency_ms"] = drivers[0].execute_script("return window.__softankleLive.latency()")
         if memory:
             out["js_heap_MB"] = memory
     finally:
         stop.set()
+        for p in locals().get("curls", []):
+            p.terminate()
         for d in drivers:
             d.quit()
         proc.send_signal(2)
@@ -104,16 +111,24 @@ def main():
     ap.add_argument("--softankle", default="build/ci/softankle")
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--memory-minutes", type=float, default=0.0)
+    ap.add_argument("--only-long", action="store_true", help="only the long session (with --memory-minutes)")
+    ap.add_argument("--keep", help="keep the data folder here (new) instead of a temporary one")
     a = ap.parse_args()
     res = {}
-    with tempfile.TemporaryDirectory() as data:
+    with tempfile.TemporaryDirectory() as tmp:
+        data = a.keep or tmp
         subprocess.run([a.softankle, "patient", "add", "--data", data, "--code", "M1", "--side", "right",
                         "--mass-kg", "70", "--height-m", "1.7"], check=True, stdout=subprocess.DEVNULL)
+        if a.only_long:
+            res["console_long"] = console_session(a.softankle, data, a.memory_minutes * 60.0, 1, memory_every_s=30.0)
+            print(json.dumps(res, indent=2))
+            return
         out = subprocess.run([a.softankle, "session", "run", "passive-rom", "--patient", "M1", "--data", data,
                               "--repetitions", str(repetitions_for(a.seconds)), "--json"],
                              check=True, capture_output=True, text=True, stdin=subprocess.DEVNULL)
         res["session_run"] = summary_of(data, json.loads(out.stdout)["session_id"])
         res["console_no_browser"] = console_session(a.softankle, data, a.seconds, 0)
+        res["console_two_streams"] = console_session(a.softankle, data, a.seconds, 0, streams=2)
         res["console_two_browsers"] = console_session(a.softankle, data, a.seconds, 2)
         if a.memory_minutes > 0:
             res["console_long"] = console_session(a.softankle, data, a.memory_minutes * 60.0, 1, memory_every_s=30.0)

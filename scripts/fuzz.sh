@@ -22,7 +22,8 @@ while [ $# -gt 0 ]; do
   esac
 done
 if [ ${#harnesses[@]} -eq 0 ]; then
-  harnesses=(frame_decoder robot_yaml truth_yaml subjects_yaml controller_yaml scenario_yaml trajectory_csv protocol_yaml)
+  harnesses=(frame_decoder robot_yaml truth_yaml subjects_yaml controller_yaml scenario_yaml trajectory_csv protocol_yaml
+             patient_json)
 fi
 bash scripts/install-deps.sh
 cmake --preset fuzz >/dev/null

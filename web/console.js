@@ -24,18 +24,7 @@
     stopped: 'stopped', aborted: 'aborted', failed: 'failed'
   };
 
-  // Token: the inline script in index.html already moved ?token= into sessionStorage; do it again in case it could not.
-  (function captureToken() {
-    try {
-      var q = new URLSearchParams(location.search);
-      if (q.has('token')) {
-        sessionStorage.setItem(TOKEN_KEY, q.get('token'));
-        q.delete('token');
-        var rest = q.toString();
-        history.replaceState(null, '', location.pathname + (rest ? '?' + rest : '') + location.hash);
-      }
-    } catch (e) { /* ignore */ }
-  })();
+  // Token: the inline script at the top of index.html moved ?token= into sessionStorage (and out of the address bar).
   function token() {
     try { return sessionStorage.getItem(TOKEN_KEY) || ''; } catch (e) { return ''; }
   }
@@ -263,9 +252,15 @@
   // From the robot's sample to the screen [ms]: the sample's age when the server sent it (loop clock) plus its time
   // from the server to this frame (wall clock, same machine). The newest 512 frames, in a fixed array.
   var LATENCY_CAP = 512, latencies = new Float64Array(LATENCY_CAP), latencyN = 0, latencySample = null;
+  // At most about 30 frames a second (every second frame of a 60-Hz screen): smooth enough to read, >= the 20 Hz asked
+  // for, and half the drawing of every frame, which a browser on the robot's own 2-core computer takes from the loop's
+  // caches (docs/performance.md, "The console").
+  var MIN_FRAME_MS = 30, lastDrawAt = 0;
   function drawFrame(now) {
     drawPending = false;
     if (!liveView) return;
+    if (now - lastDrawAt < MIN_FRAME_MS) { drawPending = true; requestAnimationFrame(drawFrame); return; }
+    lastDrawAt = now;
     frames++;
     liveView.draw(now);
     var s = latestSample;

@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include "softankle/console/console.hpp"
+
 namespace softankle::console::detail {
 
 using nlohmann::json;
@@ -130,3 +132,13 @@ json assessment_json(const session::AssessmentRecord& a) {
 }
 
 }  // namespace softankle::console::detail
+
+namespace softankle::console {
+
+session::PatientChanges patient_fields(const std::string& json_text, std::string* code) {
+  const nlohmann::json body = nlohmann::json::parse(json_text, nullptr, false);
+  if (body.is_discarded()) throw Error(Problem{"", "", json_text.substr(0, 40), "a JSON object", 0, "not JSON"});
+  return detail::patient_changes(body, code);
+}
+
+}  // namespace softankle::console

@@ -13,6 +13,8 @@
 #include <memory>
 #include <string>
 
+#include "softankle/session/patient.hpp"
+
 namespace softankle::console {
 
 struct ConsoleOptions {
@@ -34,6 +36,12 @@ struct ConsoleOptions {
 
 /// The installed pages: $SOFTANKLE_WEB_DIR, else the checkout's web/, else PREFIX/share/softankle/web.
 std::string default_web_dir();
+
+/// A patient's fields as the page sends them (a JSON object: code, side, mass_kg, ..., rom_<direction>_deg,
+/// limit_<direction>_deg, peak_speed_deg_s, peak_assistance_nm, peak_interaction_nm, notes; each the command line's
+/// option of the same name). Sets *code when the body has one. Throws softankle::Error with one problem per field that
+/// is not JSON, not a value of its type, or not a field; the values' ranges are session::validate()'s to check.
+session::PatientChanges patient_fields(const std::string& json_text, std::string* code);
 
 /// Whether a listen host is loopback only ("127.0.0.1", "127.x.y.z", "::1", "localhost").
 bool is_loopback(const std::string& host);
