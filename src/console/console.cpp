@@ -190,6 +190,7 @@ struct Job {
   Clock::time_point paused_at{};
   runtime::Loop* loop = nullptr;  // between on_start and on_end
   bool estop_pending = false;     // an e-stop before the loop existed
+  bool estop_sent = false;        // the e-stop was pressed on this job
   bool done = false;
   std::thread thread;
 };
@@ -265,11 +266,12 @@ struct Console::Impl {
       if (job->loop != nullptr) {
         const runtime::LiveStatus& live = job->loop->live();
         const auto safety = static_cast<runtime::SafetyState>(live.safety_state.load(std::memory_order_relaxed));
-        const std::string fault = live.fault.load(std::memory_order_relaxed);
+        // Not LiveStatus::fault: its text is the supervisor's buffer, written on the loop's thread without a barrier
+        // the web side could wait for. The rule that tripped is in `last` once the job is recorded.
         const std::uint32_t clips = tap.take_clips();
-        if (safety != runtime::SafetyState::kOk || !fault.empty()) {
-          sup = fault.rfind("estop", 0) == 0 ? "estop" : safety == runtime::SafetyState::kRampDown ? "stopping" : "fault";
-          rule = fault;
+        if (safety != runtime::SafetyState::kOk) {
+          sup = job->estop_sent ? "estop" : safety == runtime::SafetyState::kRampDown ? "stopping" : "fault";
+          rule = job->estop_sent ? "estop" : "";
           robot = "stopped";
           robot_text = "Stopped by the safety supervisor";
         } else if (live.stopping.load(std::memory_order_relaxed)) {
@@ -579,6 +581,7 @@ struct Console::Impl {
       std::lock_guard<std::mutex> lock(job_mu);
       if (job && !job->done) {
         moving = true;
+        job->estop_sent = true;
         if (job->loop != nullptr) job->loop->set_estop(true);
         else job->estop_pending = true;
       }
