@@ -27,7 +27,15 @@ if(TARGET softankle_cli)
   add_dependencies(softankle_tests softankle_cli)
 endif()
 include(GoogleTest)
-gtest_discover_tests(softankle_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+# The tests that run a loop in real time against a box (serve-sim over udp, with the comm watchdog at 20 ms) hold one
+# lock, so that ctest -j never runs two of them at once on a small machine: two real-time client-and-box pairs on two
+# cores once starved one session past its watchdog in CI (21 stale frames). They still run beside other tests.
+set(SOFTANKLE_REALTIME_TESTS
+    "SessionCli.*OverUdp:SessionCli.ASessionKilledMidway*:SessionControl.*:UdpRealTime.*:ServeSimCommand.*:RunCommand.*")
+gtest_discover_tests(softankle_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "-${SOFTANKLE_REALTIME_TESTS}"
+                     PROPERTIES TIMEOUT 600)
+gtest_discover_tests(softankle_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "${SOFTANKLE_REALTIME_TESTS}"
+                     PROPERTIES TIMEOUT 600 RESOURCE_LOCK realtime)
 
 # The layer order (cmake/check_layers.cmake): the tree holds it, and the check catches what breaks it.
 add_test(NAME LayerCheck.TheTreeHoldsTheLayerOrder
