@@ -17,6 +17,7 @@ option(SOFTANKLE_BUILD_BENCH "Build the benchmarks" ON)
 option(SOFTANKLE_BUILD_APPS "Build the softankle command line" ON)
 option(SOFTANKLE_TSAN "Build with ThreadSanitizer" OFF)
 option(SOFTANKLE_BUILD_FUZZ "Build the libFuzzer harnesses in fuzz/ (clang; everything with ASan + UBSan)" OFF)
+option(SOFTANKLE_BUILD_PYTHON "Build the Python module (import softankle; pybind11, Debian's python3)" ON)
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)
@@ -66,9 +67,13 @@ endif()
 # ---- the library, one static library per layer (docs/architecture.md) ----------------------------------------
 # Each layer links only the layers below it; cmake/check_layers.cmake fails the build when a file includes a header of
 # a layer above its own (or another layer's private header), so the order cannot rot silently.
-set(SOFTANKLE_LAYERS core model control sim runtime config experiment session console)
+# The python layer (src/python: the module's bindings) is checked like the others and built as the module
+# (python/CMakeLists.txt), not as a library.
+set(SOFTANKLE_LAYERS core model control sim runtime config experiment session console python)
+set(SOFTANKLE_LIBRARY_LAYERS ${SOFTANKLE_LAYERS})
+list(REMOVE_ITEM SOFTANKLE_LIBRARY_LAYERS python)
 set(previous "")
-foreach(layer ${SOFTANKLE_LAYERS})
+foreach(layer ${SOFTANKLE_LIBRARY_LAYERS})
   file(GLOB_RECURSE layer_sources CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/${layer}/*.cpp)
   add_library(softankle_${layer} STATIC ${layer_sources})
   add_library(softankle::${layer} ALIAS softankle_${layer})
@@ -104,7 +109,7 @@ add_custom_target(softankle_layer_check ALL
           -P ${PROJECT_SOURCE_DIR}/cmake/check_layers.cmake
   COMMENT "Checking that every layer includes only the layers below it"
   VERBATIM)
-foreach(layer ${SOFTANKLE_LAYERS})
+foreach(layer ${SOFTANKLE_LIBRARY_LAYERS})
   add_dependencies(softankle_${layer} softankle_layer_check)
 endforeach()
 
@@ -115,6 +120,10 @@ if(SOFTANKLE_BUILD_APPS)
   set_target_properties(softankle_cli PROPERTIES OUTPUT_NAME softankle)
   target_link_libraries(softankle_cli PRIVATE softankle CLI11::CLI11 fmt::fmt nlohmann_json::nlohmann_json softankle_warnings)
   install(TARGETS softankle_cli RUNTIME DESTINATION bin)
+endif()
+
+if(SOFTANKLE_BUILD_PYTHON)
+  add_subdirectory(python)
 endif()
 
 if(SOFTANKLE_BUILD_TESTS)
@@ -131,7 +140,7 @@ endif()
 # ---- install + export: find_package(softankle) gives softankle::softankle
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
-list(TRANSFORM SOFTANKLE_LAYERS PREPEND softankle_ OUTPUT_VARIABLE SOFTANKLE_LAYER_TARGETS)
+list(TRANSFORM SOFTANKLE_LIBRARY_LAYERS PREPEND softankle_ OUTPUT_VARIABLE SOFTANKLE_LAYER_TARGETS)
 install(TARGETS softankle ${SOFTANKLE_LAYER_TARGETS} EXPORT softankleTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(DIRECTORY include/softankle DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

@@ -15,7 +15,7 @@ namespace softankle::apps {
 namespace {
 int cmd_simulate(const experiment::SimulateRequest& req, bool json, bool quiet) {
   ProgressLine bar("simulate", quiet);
-  const auto out = experiment::simulate(req, config::default_controller_maker(),
+  const auto out = experiment::simulate(req, config::default_controller_maker(req.overrides),
                                         [&](double f) { bar.update(f); });
   bar.done();
   const int rc = out.supervisor.stopped() ? 1 : 0;  // 1: the supervisor stopped the run, as `run` does
@@ -64,6 +64,7 @@ void add_sim_commands(CLI::App& app, Registry& reg) {
   auto json = std::make_shared<bool>(false);
   auto quiet = std::make_shared<bool>(false);
   auto seed = std::make_shared<long long>(-1);
+  auto sets = std::make_shared<std::vector<std::string>>();
   sub->add_option("scenario", req->scenario_path, "scenario file (YAML)")->required()->check(CLI::ExistingFile);
   sub->add_option("--out", req->out_dir, "output directory, where the log and the summary are written (log.csv, "
                                          "summary.json)")
@@ -73,11 +74,16 @@ void add_sim_commands(CLI::App& app, Registry& reg) {
   sub->add_option("--seed", *seed, "override the scenario's seed")
       ->check(kFiniteNumber)
       ->check(CLI::Range(0LL, 2147483647LL));
+  sub->add_option("--set", *sets, "change one value of a configuration document, KEY=VALUE (repeatable): "
+                                 "scenario.*, robot.*, truth.*, subjects.*, controller.* (docs/configuration.md), e.g. "
+                                 "--set truth.mass_scale=1.3 --set controller.gains.k1=[8,8]")
+      ->allow_extra_args(false);
   sub->add_flag("--overwrite", req->overwrite, "replace an earlier result in the output directory");
   sub->add_flag("--json", *json, "print the summary as one JSON object");
   sub->add_flag("--quiet", *quiet, "no progress line");
   reg.on(sub, [=] {
     experiment::SimulateRequest r = *req;
+    for (const auto& text : *sets) r.overrides.push_back(config::parse_override(text));
     if (*seed >= 0) {
       r.has_seed_override = true;
       r.seed_override = static_cast<std::uint64_t>(*seed);

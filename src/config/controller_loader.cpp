@@ -126,19 +126,32 @@ void report_conditions(YamlReader& r, const ControllerConfig& c) {
 
 }  // namespace
 
-control::ControllerConfig load_controller_config(const std::string& path) {
-  YamlReader r(path);
+namespace {
+control::ControllerConfig read_controller_config(YamlReader& r, const Overrides& overrides) {
+  r.apply_overrides(overrides);
   if (!r.loaded()) r.throw_if_problems();
   ControllerConfig c = parse(r);
   report_conditions(r, c);
   r.throw_if_problems();
   return c;
 }
+}  // namespace
 
-control::ControllerConfig load_named_controller_config(const std::string& name) {
+control::ControllerConfig load_controller_config(const std::string& path, const Overrides& overrides) {
+  YamlReader r(path);
+  return read_controller_config(r, overrides);
+}
+
+control::ControllerConfig load_controller_config_text(const std::string& text, const std::string& name,
+                                                      const Overrides& overrides) {
+  YamlReader r = YamlReader::from_text(text, name);
+  return read_controller_config(r, overrides);
+}
+
+control::ControllerConfig load_named_controller_config(const std::string& name, const Overrides& overrides) {
   const ControllerName n = parse_controller_name(name);
   const std::string file = config_path("controllers/" + n.file_stem + ".yaml");
-  ControllerConfig c = load_controller_config(file);
+  ControllerConfig c = load_controller_config(file, overrides);
   if (c.kind != n.kind) {
     throw Error(Problem{file, "controller", c.kind, "\"" + n.kind + "\" (the file of " + n.file_stem + ")"});
   }
@@ -158,11 +171,12 @@ std::vector<control::GainCondition> gains_check(const std::string& path) {
   return gain_conditions(c);
 }
 
-runtime::ControllerMaker default_controller_maker() {
-  return [](const std::string& name, const std::string& controller_file,
-            const sim::RunSetup& setup) -> std::unique_ptr<control::Controller> {
-    const ControllerConfig cfg =
-        controller_file.empty() ? load_named_controller_config(name) : load_controller_config(controller_file);
+runtime::ControllerMaker default_controller_maker(const Overrides& overrides) {
+  const Overrides own = overrides_of(overrides, "controller");
+  return [own](const std::string& name, const std::string& controller_file,
+               const sim::RunSetup& setup) -> std::unique_ptr<control::Controller> {
+    const ControllerConfig cfg = controller_file.empty() ? load_named_controller_config(name, own)
+                                                         : load_controller_config(controller_file, own);
     // An oracle is handed the plant's true robot (with the subject's foot left out: it stays a disturbance).
     const bool oracle = cfg.oracle || parse_controller_name(name).oracle;
     return make_controller(name, cfg, oracle ? setup.truth : setup.nominal);

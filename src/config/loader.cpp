@@ -205,8 +205,10 @@ void read_integrator(YamlReader& r, const Node& i, model::IntegratorParams* out)
 
 }  // namespace
 
-model::RobotParams load_robot(const std::string& path) {
-  YamlReader r(path);
+namespace {
+model::RobotParams read_robot(YamlReader& r, const Overrides& overrides) {
+  r.apply_overrides(overrides);
+  const std::string& path = r.file();
   model::RobotParams p;
   try {
     const Node root = r.root();
@@ -223,6 +225,17 @@ model::RobotParams load_robot(const std::string& path) {
   }
   r.throw_if_problems();
   return p;
+}
+}  // namespace
+
+model::RobotParams load_robot(const std::string& path, const Overrides& overrides) {
+  YamlReader r(path);
+  return read_robot(r, overrides);
+}
+
+model::RobotParams load_robot_text(const std::string& text, const std::string& name, const Overrides& overrides) {
+  YamlReader r = YamlReader::from_text(text, name);
+  return read_robot(r, overrides);
 }
 
 // ---- the patient's effort and spasticity (subjects.yaml and a scenario's override) --------------------------------
@@ -319,8 +332,10 @@ model::Subject read_subject(YamlReader& r, const Node& n) {
 
 }  // namespace
 
-SubjectsConfig load_subjects(const std::string& path) {
-  YamlReader r(path);
+namespace {
+SubjectsConfig read_subjects(YamlReader& r, const Overrides& overrides) {
+  r.apply_overrides(overrides);
+  const std::string& path = r.file();
   SubjectsConfig c;
   try {
     const Node root = r.root();
@@ -339,10 +354,23 @@ SubjectsConfig load_subjects(const std::string& path) {
   r.throw_if_problems();
   return c;
 }
+}  // namespace
+
+SubjectsConfig load_subjects(const std::string& path, const Overrides& overrides) {
+  YamlReader r(path);
+  return read_subjects(r, overrides);
+}
+
+SubjectsConfig load_subjects_text(const std::string& text, const std::string& name, const Overrides& overrides) {
+  YamlReader r = YamlReader::from_text(text, name);
+  return read_subjects(r, overrides);
+}
 
 // ---- truth.yaml -------------------------------------------------------------------------------------------------
-model::TruthOffsets load_truth(const std::string& path) {
-  YamlReader r(path);
+namespace {
+model::TruthOffsets read_truth(YamlReader& r, const Overrides& overrides) {
+  r.apply_overrides(overrides);
+  const std::string& path = r.file();
   model::TruthOffsets t;
   try {
     const Node root = r.root();
@@ -358,14 +386,25 @@ model::TruthOffsets load_truth(const std::string& path) {
   r.throw_if_problems();
   return t;
 }
+}  // namespace
+
+model::TruthOffsets load_truth(const std::string& path, const Overrides& overrides) {
+  YamlReader r(path);
+  return read_truth(r, overrides);
+}
+
+model::TruthOffsets load_truth_text(const std::string& text, const std::string& name, const Overrides& overrides) {
+  YamlReader r = YamlReader::from_text(text, name);
+  return read_truth(r, overrides);
+}
 
 // ---- a run's setup ---------------------------------------------------------------------------------------------
 
-sim::RunSetup prepare_run(const sim::Scenario& scenario) {
+sim::RunSetup prepare_run(const sim::Scenario& scenario, const Overrides& overrides) {
   sim::RunSetup s;
   s.scenario = scenario;
   s.robot_file = scenario.robot_file.empty() ? config_path("robot.yaml") : scenario.robot_file;
-  const model::RobotParams loaded = load_robot(s.robot_file);
+  const model::RobotParams loaded = load_robot(s.robot_file, overrides_of(overrides, "robot"));
   s.nominal = sim::make_nominal_robot(loaded);
   if (scenario.truth_file == "none") {
     s.truth_is_nominal = true;
@@ -374,12 +413,12 @@ sim::RunSetup prepare_run(const sim::Scenario& scenario) {
     s.truth = s.nominal;
   } else {
     s.truth_file = scenario.truth_file.empty() ? config_path("truth.yaml") : scenario.truth_file;
-    s.offsets = load_truth(s.truth_file);
+    s.offsets = load_truth(s.truth_file, overrides_of(overrides, "truth"));
     s.truth = sim::make_true_robot(loaded, s.offsets, scenario.seed);
   }
   if (scenario.subject_id) {
     s.subjects_file = config_path("subjects.yaml");
-    const SubjectsConfig sc = load_subjects(s.subjects_file);
+    const SubjectsConfig sc = load_subjects(s.subjects_file, overrides_of(overrides, "subjects"));
     for (const auto& sub : sc.subjects) {
       if (sub.id == *scenario.subject_id) {
         model::Subject chosen = sub;

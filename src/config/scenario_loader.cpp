@@ -225,8 +225,10 @@ control::TrajectorySpec read_trajectory(YamlReader& r, const Node& tr, const std
 
 }  // namespace
 
-sim::Scenario load_scenario(const std::string& path) {
-  YamlReader r(path);
+namespace {
+sim::Scenario read_scenario(YamlReader& r, const Overrides& overrides) {
+  r.apply_overrides(overrides);
+  const std::string& path = r.file();
   Scenario s;
   s.file = path;
   if (!r.loaded()) r.throw_if_problems();
@@ -364,6 +366,17 @@ sim::Scenario load_scenario(const std::string& path) {
   }
   r.throw_if_problems();
   return s;
+}
+}  // namespace
+
+sim::Scenario load_scenario(const std::string& path, const Overrides& overrides) {
+  YamlReader r(path);
+  return read_scenario(r, overrides);
+}
+
+sim::Scenario load_scenario_text(const std::string& text, const std::string& name, const Overrides& overrides) {
+  YamlReader r = YamlReader::from_text(text, name);
+  return read_scenario(r, overrides);
 }
 
 }  // namespace softankle::config

@@ -232,9 +232,100 @@ void YamlReader::parse(const std::string& text) {
   loaded_ = true;
 }
 
+// ---- overrides --------------------------------------------------------------------------------------------------
+void YamlReader::apply_overrides(const std::vector<Override>& overrides) {
+  if (!loaded_) return;
+  for (const Override& o : overrides) {
+    const auto bad = [&](const std::string& expected) {
+      add({file_, o.key, o.value, expected + " (an override)", 0});
+    };
+    YAML::Node value;
+    try {
+      value = YAML::Load(o.value);
+    } catch (const YAML::Exception& e) {
+      bad("a YAML value (" + e.msg + ")");
+      continue;
+    }
+    // The steps: names and [i] indices.
+    std::vector<std::pair<std::string, long>> steps;  // (name, -1) or ("", index)
+    bool ok = !o.key.empty();
+    std::size_t at = 0;
+    while (ok && at < o.key.size()) {
+      if (o.key[at] == '[') {
+        const std::size_t close = o.key.find(']', at);
+        const std::string digits = close == std::string::npos ? "" : o.key.substr(at + 1, close - at - 1);
+        long index = -1;
+        const auto [end, ec] = std::from_chars(digits.data(), digits.data() + digits.size(), index);
+        ok = !digits.empty() && ec == std::errc() && end == digits.data() + digits.size() && index >= 0;
+        if (ok) steps.emplace_back("", index);
+        at = close == std::string::npos ? o.key.size() : close + 1;
+        if (at < o.key.size() && o.key[at] == '.') ++at;
+      } else {
+        const std::size_t stop = o.key.find_first_of(".[", at);
+        const std::string name = o.key.substr(at, stop == std::string::npos ? std::string::npos : stop - at);
+        ok = !name.empty();
+        steps.emplace_back(name, -1);
+        at = stop == std::string::npos ? o.key.size() : (o.key[stop] == '.' ? stop + 1 : stop);
+      }
+    }
+    if (!ok || steps.empty()) {
+      bad("a dotted key path such as valve.time_constant_s[2]");
+      continue;
+    }
+    YAML::Node cur;
+    cur.reset(root_);
+    std::string walked;
+    for (std::size_t i = 0; ok && i < steps.size(); ++i) {
+      const bool last = i + 1 == steps.size();
+      const auto& [name, index] = steps[i];
+      if (index < 0) {
+        if (!cur.IsMap()) {
+          bad("a path into the document: " + (walked.empty() ? "its top level" : walked) + " is not a mapping");
+          ok = false;
+        } else if (last) {
+          cur[name] = value;
+          overridden_.push_back(join_key(walked, name));
+        } else {
+          const YAML::Node& view = cur;
+          if (!view[name]) {
+            bad("a path into the document: " + join_key(walked, name) + " is not in it");
+            ok = false;
+          } else {
+            YAML::Node next = cur[name];
+            cur.reset(next);
+          }
+        }
+        walked = join_key(walked, name);
+      } else {
+        const auto n = static_cast<std::size_t>(index);
+        if (!cur.IsSequence() || n >= cur.size()) {
+          bad("a path into the document: " + walked +
+              (cur.IsSequence() ? " has " + std::to_string(cur.size()) + " elements" : " is not a list"));
+          ok = false;
+        } else if (last) {
+          cur[n] = value;
+          overridden_.push_back(index_key(walked, n));
+        } else {
+          YAML::Node next = cur[n];
+          cur.reset(next);
+        }
+        walked = index_key(walked, n);
+      }
+    }
+  }
+}
+
 // ---- problems ---------------------------------------------------------------------------------------------------
 void YamlReader::add(Problem p) {
   if (p.file.empty()) p.file = file_;
+  for (const std::string& k : overridden_) {  // a value an override set: not on any line of the file
+    if (p.key == k || (p.key.size() > k.size() && p.key.compare(0, k.size(), k) == 0 &&
+                       (p.key[k.size()] == '.' || p.key[k.size()] == '['))) {
+      p.line = 0;
+      p.expected += p.expected.empty() ? "(set by an override)" : " (set by an override)";
+      break;
+    }
+  }
   for (const auto& q : problems_) {
     if (q.file == p.file && q.key == p.key && q.value == p.value && q.expected == p.expected) return;
   }

@@ -25,6 +25,7 @@
 #include <vector>
 
 #include "softankle/config/loader.hpp"
+#include "softankle/config/overrides.hpp"
 #include "softankle/core/types.hpp"
 
 namespace softankle::config {
@@ -82,6 +83,12 @@ class YamlReader {
   explicit YamlReader(std::string path);
   /// Parses text as if it were the file `name` (for loaders of embedded text and for tests).
   static YamlReader from_text(const std::string& text, std::string name);
+
+  /// Sets the values of `overrides` (document-local keys, config/overrides.hpp) in the parsed document, before any
+  /// getter runs: each key a dotted path through mappings, "[i]" for an element of a list. Every step but the last
+  /// must exist; the last may be a key the file leaves out (an unknown one is then reported as in a file). A bad path
+  /// or a value that is not YAML is a problem naming the override.
+  void apply_overrides(const std::vector<Override>& overrides);
 
   const std::string& file() const { return file_; }
   /// False when the file could not be read or parsed.
@@ -175,6 +182,7 @@ class YamlReader {
   std::vector<Problem> problems_;
   std::map<std::string, Visited> visited_;  ///< by the mapping's dotted key
   std::set<std::string> unknown_reported_;
+  std::vector<std::string> overridden_;  ///< keys set by apply_overrides (their problems have no line in the file)
 };
 
 }  // namespace softankle::config

@@ -40,7 +40,9 @@ SupervisorOutcome supervisor_outcome(const runtime::LoopStats& stats) {
 
 SimulateOutcome simulate(const SimulateRequest& req, const runtime::ControllerMaker& maker,
                          const std::function<void(double)>& progress) {
-  return simulate(config::load_scenario(req.scenario_path), req, maker, progress);
+  config::check_overrides(req.overrides);
+  return simulate(config::load_scenario(req.scenario_path, config::overrides_of(req.overrides, "scenario")), req, maker,
+                  progress);
 }
 
 SimulateOutcome simulate(const sim::Scenario& scenario_in, const SimulateRequest& req,
@@ -48,7 +50,8 @@ SimulateOutcome simulate(const sim::Scenario& scenario_in, const SimulateRequest
   sim::Scenario scenario = scenario_in;
   if (req.has_seed_override) scenario.seed = req.seed_override;
   SimulateOutcome out;
-  out.setup = config::prepare_run(scenario);
+  config::check_overrides(req.overrides);
+  out.setup = config::prepare_run(scenario, req.overrides);
   runtime::RunPlan plan = runtime::plan_run(out.setup, req.controller, req.controller_file, maker);
   if (!req.out_dir.empty()) prepare_output_dir(req.out_dir, {"log.csv", "summary.json"}, req.overwrite);
   out.controller = plan.controller_name;
@@ -88,6 +91,10 @@ SimulateOutcome simulate(const sim::Scenario& scenario_in, const SimulateRequest
   j["scenario_file"] = scenario.file;
   j["controller"] = out.controller;
   j["seed"] = scenario.seed;
+  if (!req.overrides.empty()) {  // the changed values, as given (a run without them keeps its summary unchanged)
+    j["overrides"] = nlohmann::json::object();
+    for (const auto& o : req.overrides) j["overrides"][o.key] = o.value;
+  }
   j["duration_s"] = scenario.duration_s;
   j["control_period_s"] = plan.loop.period_s;
   j["cycles"] = out.stats.cycles;

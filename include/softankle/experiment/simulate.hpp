@@ -9,6 +9,7 @@
 #include <memory>
 #include <string>
 
+#include "softankle/config/overrides.hpp"
 #include "softankle/control/controller.hpp"
 #include "softankle/control/trajectory.hpp"
 #include "softankle/experiment/metrics.hpp"
@@ -28,6 +29,10 @@ struct SimulateRequest {
   bool has_seed_override = false;
   bool overwrite = false;        ///< out_dir may hold an earlier result (log.csv and summary.json are replaced)
   bool keep_records = true;      ///< false: compute the metrics on the fly and keep no per-cycle rows (no log)
+  /// Changed values (config/overrides.hpp): the "scenario." ones applied when the scenario is loaded from
+  /// scenario_path, the "robot.", "truth.", "subjects." ones to those files; the "controller." ones are the
+  /// controller maker's (config::default_controller_maker(overrides)).
+  config::Overrides overrides;
 };
 
 /// What the supervisor did in a run.

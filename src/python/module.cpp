@@ -1,0 +1,570 @@
+// The compiled part of the Python package `softankle` (docs/python.md): the C++ library's calls with numpy arrays in
+// and out. The package's __init__.py wraps these in the documented functions (shapes, defaults, dicts); nothing here
+// runs inside a real-time loop, and every long call (a run, a reproduction, a vectorised pose loop) releases the GIL.
+#include <pybind11/eigen.h>
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <fstream>
+#include <memory>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "softankle/config/loader.hpp"
+#include "softankle/config/overrides.hpp"
+#include "softankle/control/controller.hpp"
+#include "softankle/control/factory.hpp"
+#include "softankle/core/error.hpp"
+#include "softankle/core/types.hpp"
+#include "softankle/experiment/reproduce.hpp"
+#include "softankle/experiment/simulate.hpp"
+#include "softankle/model/dynamics.hpp"
+#include "softankle/model/kinematics.hpp"
+#include "softankle/runtime/record.hpp"
+#include "softankle/sim/plant.hpp"
+#include "softankle/sim/scenario.hpp"
+
+namespace py = pybind11;
+using namespace softankle;
+
+namespace {
+
+using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
+
+// ---- arrays -----------------------------------------------------------------------------------------------------
+/// The rows of an (N, k) array (already checked by the Python side; checked again here).
+std::size_t rows_of(const Array& a, py::ssize_t k, const char* what) {
+  if (a.ndim() != 2 || a.shape(1) != k) {
+    throw py::value_error(std::string(what) + " must be an array of shape (N, " + std::to_string(k) + ")");
+  }
+  return static_cast<std::size_t>(a.shape(0));
+}
+
+Array new_array(std::vector<py::ssize_t> shape) { return Array(shape); }
+
+// ---- the log as numpy columns -------------------------------------------------------------------------------------
+template <std::size_t K>
+void put_column(py::dict& out, const char* name, std::span<const runtime::LogRecord> rows,
+                std::array<double, K> runtime::LogRecord::*field) {
+  auto a = new_array({static_cast<py::ssize_t>(rows.size()), static_cast<py::ssize_t>(K)});
+  double* d = a.mutable_data();
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    for (std::size_t k = 0; k < K; ++k) d[i * K + k] = (rows[i].*field)[k];
+  }
+  out[name] = a;
+}
+
+void put_scalar(py::dict& out, const char* name, std::span<const runtime::LogRecord> rows,
+                double runtime::LogRecord::*field) {
+  auto a = new_array({static_cast<py::ssize_t>(rows.size())});
+  double* d = a.mutable_data();
+  for (std::size_t i = 0; i < rows.size(); ++i) d[i] = rows[i].*field;
+  out[name] = a;
+}
+
+template <typename T>
+void put_integer(py::dict& out, const char* name, std::span<const runtime::LogRecord> rows, T runtime::LogRecord::*field) {
+  py::array_t<std::int64_t> a(static_cast<py::ssize_t>(rows.size()));
+  std::int64_t* d = a.mutable_data();
+  for (std::size_t i = 0; i < rows.size(); ++i) d[i] = static_cast<std::int64_t>(rows[i].*field);
+  out[name] = a;
+}
+
+/// Every column of the run's records, SI units in the names (docs/python.md lists them).
+py::dict log_columns(std::span<const runtime::LogRecord> rows) {
+  using R = runtime::LogRecord;
+  py::dict d;
+  put_integer(d, "cycle", rows, &R::cycle);
+  put_scalar(d, "t_s", rows, &R::t_s);
+  put_scalar(d, "sample_t_s", rows, &R::sample_t_s);
+  put_scalar(d, "period_s", rows, &R::period_s);
+  put_integer(d, "hw_state", rows, &R::hw_state);
+  put_integer(d, "safety_state", rows, &R::safety_state);
+  put_integer(d, "vent", rows, &R::vent);
+  put_integer(d, "loop_flags", rows, &R::loop_flags);
+  put_integer(d, "ctrl_flags", rows, &R::ctrl_flags);
+  put_integer(d, "clip_flags", rows, &R::clip_flags);
+  put_integer(d, "lost_cycles", rows, &R::lost_cycles);
+  put_column(d, "q_rad", rows, &R::q);
+  put_column(d, "q_d_rad", rows, &R::q_d);
+  put_column(d, "x_m", rows, &R::x);
+  put_column(d, "x_d_m", rows, &R::x_d);
+  put_column(d, "p_pa", rows, &R::p);
+  put_column(d, "u_ctrl_v", rows, &R::u_ctrl);
+  put_column(d, "u_v", rows, &R::u);
+  put_column(d, "p_cmd_pa", rows, &R::p_cmd);
+  put_column(d, "f_cmd_n", rows, &R::f_cmd);
+  put_column(d, "s_rad_s", rows, &R::s);
+  put_column(d, "tau_nm", rows, &R::tau);
+  put_column(d, "tau_achieved_nm", rows, &R::tau_achieved);
+  put_column(d, "tau_d_hat_nm", rows, &R::tau_d_hat);
+  put_column(d, "beta_hat", rows, &R::beta_hat);
+  put_column(d, "q_true_rad", rows, &R::q_true);
+  put_column(d, "p_true_pa", rows, &R::p_true);
+  put_column(d, "f_true_n", rows, &R::f_true);
+  put_column(d, "tau_human_nm", rows, &R::tau_human);
+  put_column(d, "tau_voluntary_nm", rows, &R::tau_voluntary);
+  put_column(d, "tau_ext_nm", rows, &R::tau_ext);
+  put_scalar(d, "f_ext_n", rows, &R::f_ext);
+  put_scalar(d, "fault_t_s", rows, &R::fault_t_s);
+  return d;
+}
+
+config::Overrides to_overrides(const std::vector<std::pair<std::string, std::string>>& pairs) {
+  config::Overrides o;
+  o.reserve(pairs.size());
+  for (const auto& [k, v] : pairs) o.push_back({k, v});
+  return o;
+}
+
+// ---- the simulated robot ------------------------------------------------------------------------------------------
+/// A simulated robot on its own: the true robot of a run's setup, stepped by the caller one control period at a time.
+class SimRobot {
+ public:
+  SimRobot(const sim::Scenario& scenario, const config::Overrides& overrides, std::uint64_t seed)
+      : setup_((config::check_overrides(overrides), config::prepare_run(scenario, overrides))) {
+    build(seed);
+  }
+  void reset(std::optional<std::uint64_t> seed, const Vec2& q0, double pretension_n) {
+    if (seed) build(*seed);
+    plant_->reset(q0, pretension_n);
+  }
+  void step(const Vec3& voltage_v, bool vent) {
+    ValveCommand c;
+    c.voltage_v = voltage_v;
+    c.vent = vent;
+    plant_->step(c);
+  }
+  Measurements measure() {
+    Measurements m;
+    plant_->measure(&m);
+    return m;
+  }
+  py::dict true_state() const {
+    const auto& s = plant_->state();
+    py::dict d;
+    d["t_s"] = s.t_s;
+    d["q_rad"] = s.x.q;
+    d["qd_rad_s"] = s.x.qd;
+    d["pressure_pa"] = s.x.pressure_pa;
+    d["muscle_force_n"] = s.muscle_force_n;
+    d["wire_tension_n"] = s.wire_tension_n;
+    d["human_torque_nm"] = s.human_torque;
+    d["voluntary_torque_nm"] = s.voluntary_torque;
+    d["mechanical_energy_j"] = plant_->mechanical_energy();
+    return d;
+  }
+  double period_s() const { return setup_.truth.integrator.control_period_s; }
+  std::uint64_t seed() const { return seed_; }
+  const sim::RunSetup& setup() const { return setup_; }
+
+ private:
+  void build(std::uint64_t seed) {
+    sim::PlantConfig pc;
+    pc.robot = setup_.truth;
+    pc.subject = setup_.subject;
+    pc.seed = seed;
+    pc.sensor_noise = setup_.scenario.sensor_noise;
+    plant_ = std::make_unique<sim::Plant>(pc);
+    plant_->reset(setup_.scenario.initial_pose_rad, setup_.scenario.pretension_n);
+    seed_ = seed;
+  }
+  sim::RunSetup setup_;
+  std::unique_ptr<sim::Plant> plant_;
+  std::uint64_t seed_ = 1;
+};
+
+// ---- runs ---------------------------------------------------------------------------------------------------------
+runtime::ControllerMaker maker_for(const std::optional<control::ControllerConfig>& cfg,
+                                   const config::Overrides& overrides) {
+  if (!cfg) return config::default_controller_maker(overrides);
+  return [cfg](const std::string& name, const std::string&, const sim::RunSetup& setup) {
+    const bool oracle = cfg->oracle || control::parse_controller_name(name).oracle;
+    return control::make_controller(name, *cfg, oracle ? setup.truth : setup.nominal);
+  };
+}
+
+py::tuple simulate(const std::optional<std::string>& scenario_path, const std::optional<sim::Scenario>& scenario,
+                   const std::string& controller, const std::string& controller_file,
+                   const std::optional<control::ControllerConfig>& controller_config,
+                   std::optional<std::uint64_t> seed,
+                   const std::vector<std::pair<std::string, std::string>>& overrides, const std::string& out_dir,
+                   bool overwrite, bool keep_log) {
+  experiment::SimulateRequest req;
+  req.scenario_path = scenario_path.value_or("");
+  req.controller = controller;
+  req.controller_file = controller_file;
+  req.out_dir = out_dir;
+  req.overwrite = overwrite;
+  req.keep_records = keep_log;
+  req.overrides = to_overrides(overrides);
+  if (seed) {
+    req.has_seed_override = true;
+    req.seed_override = *seed;
+  }
+  experiment::SimulateOutcome out;
+  {
+    py::gil_scoped_release release;
+    config::check_overrides(req.overrides);
+    const auto maker = maker_for(controller_config, req.overrides);
+    out = scenario ? experiment::simulate(*scenario, req, maker) : experiment::simulate(req, maker);
+  }
+  py::dict log = keep_log ? log_columns(std::span<const runtime::LogRecord>(out.rows)) : py::dict();
+  return py::make_tuple(out.summary_json, log);
+}
+
+std::string reproduce(const std::string& out_dir, bool overwrite, const std::vector<std::string>& controllers,
+                      const std::vector<int>& subjects, const std::vector<std::string>& experiments,
+                      std::optional<std::uint64_t> seed, std::optional<double> frequency_hz,
+                      std::optional<int> periods, unsigned jobs, bool figures, bool write_logs) {
+  experiment::ReproduceOptions o;
+  o.out_dir = out_dir;
+  o.overwrite = overwrite;
+  o.controllers = controllers;
+  o.subjects = subjects;
+  o.experiments.clear();
+  for (const auto& e : experiments) {
+    bool found = false;
+    for (auto x : {experiment::Experiment::kStep, experiment::Experiment::kSineNoSubject,
+                   experiment::Experiment::kSineSubject, experiment::Experiment::kDisturbance}) {
+      if (e == experiment::to_string(x)) {
+        o.experiments.push_back(x);
+        found = true;
+      }
+    }
+    if (!found) {
+      throw Error(Problem{"", "experiments", e, "one of step, sine-no-subject, sine-subject, disturbance"});
+    }
+  }
+  if (seed) o.overrides.seed = *seed;
+  if (frequency_hz) o.overrides.frequency_hz = *frequency_hz;
+  if (periods) o.overrides.periods = *periods;
+  o.jobs = jobs;
+  o.figures = figures;
+  o.write_logs = write_logs;
+  py::gil_scoped_release release;
+  const auto r = experiment::reproduce(o, config::default_controller_maker());
+  return r.summary_path;
+}
+
+// ---- the kinematics and dynamics over many poses -------------------------------------------------------------------
+py::dict ik(const model::RobotParams& robot, const Array& q) {
+  const std::size_t n = rows_of(q, 2, "q");
+  const auto N = static_cast<py::ssize_t>(n);
+  auto lengths = new_array({N, 3}), actuator = new_array({N, 3}), contraction = new_array({N, 3});
+  auto jac = new_array({N, 3, 2});
+  py::array_t<bool> feasible(N);
+  const double* in = q.data();
+  double *l = lengths.mutable_data(), *a = actuator.mutable_data(), *c = contraction.mutable_data();
+  double* j = jac.mutable_data();
+  bool* f = feasible.mutable_data();
+  {
+    py::gil_scoped_release release;
+    for (std::size_t i = 0; i < n; ++i) {
+      const Vec2 qi(in[2 * i], in[2 * i + 1]);
+      const auto st = model::actuator_state(robot.geometry, robot.muscle, qi);
+      const Mat32 J = model::wire_jacobian(robot.geometry, qi);
+      for (int k = 0; k < 3; ++k) {
+        l[3 * i + k] = st.wire_length_m[k];
+        a[3 * i + k] = st.actuator_m[k] * 1e3;
+        c[3 * i + k] = st.contraction[k] * 100;
+        j[6 * i + 2 * k] = J(k, 0);
+        j[6 * i + 2 * k + 1] = J(k, 1);
+      }
+      f[i] = model::tension_feasible(robot.geometry, qi);
+    }
+  }
+  py::dict d;
+  d["wire_length_m"] = lengths;
+  d["actuator_mm"] = actuator;
+  d["contraction_pct"] = contraction;
+  d["jacobian_m_per_rad"] = jac;
+  d["tension_feasible"] = feasible;
+  return d;
+}
+
+py::dict fk(const model::RobotParams& robot, const Array& actuator_mm) {
+  const std::size_t n = rows_of(actuator_mm, 3, "actuator_mm");
+  const auto N = static_cast<py::ssize_t>(n);
+  auto q = new_array({N, 2}), residual = new_array({N});
+  py::array_t<std::int64_t> iterations(N);
+  py::array_t<bool> converged(N);
+  const double* in = actuator_mm.data();
+  double *qo = q.mutable_data(), *r = residual.mutable_data();
+  std::int64_t* it = iterations.mutable_data();
+  bool* ok = converged.mutable_data();
+  {
+    py::gil_scoped_release release;
+    const Vec3 home = model::home_lengths(robot.geometry);
+    for (std::size_t i = 0; i < n; ++i) {
+      const Vec3 x(in[3 * i] * 1e-3, in[3 * i + 1] * 1e-3, in[3 * i + 2] * 1e-3);
+      const model::FkResult res = model::forward_kinematics(robot.geometry, home, x, model::FkOptions{});
+      qo[2 * i] = res.q[0];
+      qo[2 * i + 1] = res.q[1];
+      r[i] = res.residual_m;
+      it[i] = res.iterations;
+      ok[i] = res.converged;
+    }
+  }
+  py::dict d;
+  d["q_rad"] = q;
+  d["residual_m"] = residual;
+  d["iterations"] = iterations;
+  d["converged"] = converged;
+  return d;
+}
+
+/// fn(q_i, qd_i, tau_i) -> K doubles, over N rows; the GIL released.
+template <int K, typename Fn>
+Array over_poses(const Array& q, const Array* qd, const Array* tau, std::vector<py::ssize_t> shape, Fn fn) {
+  const std::size_t n = rows_of(q, 2, "q");
+  if (qd && rows_of(*qd, 2, "qd") != n) throw py::value_error("qd must have as many rows as q");
+  if (tau && rows_of(*tau, 2, "tau") != n) throw py::value_error("tau must have as many rows as q");
+  shape.insert(shape.begin(), static_cast<py::ssize_t>(n));
+  Array out = new_array(shape);
+  const double* qp = q.data();
+  const double* qdp = qd ? qd->data() : nullptr;
+  const double* tp = tau ? tau->data() : nullptr;
+  double* o = out.mutable_data();
+  py::gil_scoped_release release;
+  for (std::size_t i = 0; i < n; ++i) {
+    const Vec2 qi(qp[2 * i], qp[2 * i + 1]);
+    const Vec2 qdi = qdp ? Vec2(qdp[2 * i], qdp[2 * i + 1]) : Vec2::Zero();
+    const Vec2 ti = tp ? Vec2(tp[2 * i], tp[2 * i + 1]) : Vec2::Zero();
+    fn(qi, qdi, ti, o + K * i);
+  }
+  return out;
+}
+
+template <typename M>
+void put_matrix(const M& m, double* o) {
+  for (int r = 0; r < m.rows(); ++r) {
+    for (int c = 0; c < m.cols(); ++c) o[r * m.cols() + c] = m(r, c);  // row-major, as numpy
+  }
+}
+
+void translate_error(const Error& e, const py::object& type) {
+  py::list problems;
+  for (const Problem& p : e.problems()) {
+    py::dict d;
+    d["file"] = p.file;
+    d["key"] = p.key;
+    d["value"] = p.value;
+    d["expected"] = p.expected;
+    d["line"] = p.line;
+    d["issue"] = p.issue;
+    d["message"] = p.message();
+    problems.append(d);
+  }
+  py::object instance = type(e.what());
+  instance.attr("problems") = problems;
+  PyErr_SetObject(type.ptr(), instance.ptr());
+}
+
+}  // namespace
+
+PYBIND11_MODULE(_softankle, m) {
+  m.doc() = "softankle's C++ library (the package softankle wraps it; docs/python.md)";
+
+  // softankle::Error, the one error type: softankle.Error (also softankle.ConfigError) with .problems.
+  static py::exception<Error> error_type(m, "Error", PyExc_ValueError);
+  py::register_exception_translator([](std::exception_ptr p) {
+    try {
+      if (p) std::rethrow_exception(p);
+    } catch (const Error& e) {
+      translate_error(e, error_type);
+    }
+  });
+
+  m.def("default_config_dir", &config::default_config_dir, "the directory of the shipped configuration");
+
+  // ---- configuration
+  py::class_<model::RobotParams>(m, "RobotParams", "a robot's parameters (config/robot.yaml), validated")
+      .def_property_readonly("control_period_s", [](const model::RobotParams& r) {
+        return r.integrator.control_period_s;
+      }, "the control period [s]")
+      .def_property_readonly("platform_mass_kg", [](const model::RobotParams& r) { return r.body.mass_kg; },
+                             "the moving platform's mass, without a foot [kg]")
+      .def_property_readonly("nominal_length_m", [](const model::RobotParams& r) {
+        return r.muscle.nominal_length_m;
+      }, "the muscles' relaxed length [m]")
+      .def_property_readonly("supply_pressure_pa", [](const model::RobotParams& r) {
+        return r.valve.supply_pressure_pa;
+      }, "the supply pressure [Pa]");
+  py::class_<model::TruthOffsets>(m, "TruthOffsets", "how the simulated robot differs from the nominal one")
+      .def_readonly("mass_scale", &model::TruthOffsets::mass_scale)
+      .def_readonly("muscle_force_scale", &model::TruthOffsets::muscle_force_scale)
+      .def_readonly("valve_time_constant_scale", &model::TruthOffsets::valve_time_constant_scale)
+      .def_readonly("com_offset_m", &model::TruthOffsets::com_offset)
+      .def_readonly("muscle_spread", &model::TruthOffsets::muscle_spread)
+      .def_readonly("unmodelled_effects", &model::TruthOffsets::unmodelled_effects);
+  py::class_<model::Subject>(m, "Subject", "a subject of config/subjects.yaml")
+      .def_readonly("id", &model::Subject::id)
+      .def_readonly("gender", &model::Subject::gender)
+      .def_readonly("age_years", &model::Subject::age_years)
+      .def_readonly("height_m", &model::Subject::height_m)
+      .def_readonly("weight_kg", &model::Subject::weight_kg);
+  py::class_<config::SubjectsConfig>(m, "SubjectsConfig", "config/subjects.yaml: the subjects and impedance ranges")
+      .def_readonly("subjects", &config::SubjectsConfig::subjects);
+  py::class_<sim::Scenario>(m, "Scenario", "a scenario file, validated (docs/scenarios.md)")
+      .def_readonly("name", &sim::Scenario::name)
+      .def_readonly("file", &sim::Scenario::file)
+      .def_readonly("description", &sim::Scenario::description)
+      .def_readonly("duration_s", &sim::Scenario::duration_s)
+      .def_readonly("seed", &sim::Scenario::seed)
+      .def_readonly("subject_id", &sim::Scenario::subject_id)
+      .def_readonly("controller", &sim::Scenario::controller);
+  py::class_<control::ControllerConfig>(m, "ControllerConfig", "a controller file, validated (docs/controllers.md)")
+      .def_readonly("kind", &control::ControllerConfig::kind)
+      .def_readonly("oracle", &control::ControllerConfig::oracle);
+
+  using OverridePairs = std::vector<std::pair<std::string, std::string>>;
+  m.def("load_robot", [](const std::string& path, const OverridePairs& o) {
+    return config::load_robot(path, to_overrides(o));
+  }, py::arg("path"), py::arg("overrides"));
+  m.def("load_robot_text", [](const std::string& text, const std::string& name, const OverridePairs& o) {
+    return config::load_robot_text(text, name, to_overrides(o));
+  }, py::arg("text"), py::arg("name"), py::arg("overrides"));
+  m.def("load_truth", [](const std::string& path, const OverridePairs& o) {
+    return config::load_truth(path, to_overrides(o));
+  }, py::arg("path"), py::arg("overrides"));
+  m.def("load_truth_text", [](const std::string& text, const std::string& name, const OverridePairs& o) {
+    return config::load_truth_text(text, name, to_overrides(o));
+  }, py::arg("text"), py::arg("name"), py::arg("overrides"));
+  m.def("load_subjects", [](const std::string& path, const OverridePairs& o) {
+    return config::load_subjects(path, to_overrides(o));
+  }, py::arg("path"), py::arg("overrides"));
+  m.def("load_subjects_text", [](const std::string& text, const std::string& name, const OverridePairs& o) {
+    return config::load_subjects_text(text, name, to_overrides(o));
+  }, py::arg("text"), py::arg("name"), py::arg("overrides"));
+  m.def("load_scenario", [](const std::string& path, const OverridePairs& o) {
+    return config::load_scenario(path, to_overrides(o));
+  }, py::arg("path"), py::arg("overrides"));
+  m.def("load_scenario_text", [](const std::string& text, const std::string& name, const OverridePairs& o) {
+    return config::load_scenario_text(text, name, to_overrides(o));
+  }, py::arg("text"), py::arg("name"), py::arg("overrides"));
+  m.def("load_controller_config", [](const std::string& path, const OverridePairs& o) {
+    return config::load_controller_config(path, to_overrides(o));
+  }, py::arg("path"), py::arg("overrides"));
+  m.def("load_controller_config_text", [](const std::string& text, const std::string& name, const OverridePairs& o) {
+    return config::load_controller_config_text(text, name, to_overrides(o));
+  }, py::arg("text"), py::arg("name"), py::arg("overrides"));
+  m.def("load_named_controller_config", [](const std::string& name, const OverridePairs& o) {
+    return config::load_named_controller_config(name, to_overrides(o));
+  }, py::arg("name"), py::arg("overrides"));
+  m.def("controller_names", &control::controller_names);
+  m.def("check_overrides", [](const OverridePairs& o) { config::check_overrides(to_overrides(o)); });
+
+  // ---- the model over N poses (the Python side shapes one pose into N = 1)
+  m.def("ik", &ik, py::arg("robot"), py::arg("q"));
+  m.def("fk", &fk, py::arg("robot"), py::arg("actuator_mm"));
+  m.def("wire_jacobian", [](const model::RobotParams& r, const Array& q) {
+    return over_poses<6>(q, nullptr, nullptr, {3, 2}, [&](const Vec2& qi, const Vec2&, const Vec2&, double* o) {
+      put_matrix(model::wire_jacobian(r.geometry, qi), o);
+    });
+  });
+  m.def("mass_matrix", [](const model::RobotParams& r, const Array& q) {
+    return over_poses<4>(q, nullptr, nullptr, {2, 2}, [&](const Vec2& qi, const Vec2&, const Vec2&, double* o) {
+      put_matrix(model::mass_matrix(r.body, qi), o);
+    });
+  });
+  m.def("coriolis", [](const model::RobotParams& r, const Array& q, const Array& qd) {
+    return over_poses<4>(q, &qd, nullptr, {2, 2}, [&](const Vec2& qi, const Vec2& qdi, const Vec2&, double* o) {
+      put_matrix(model::coriolis_matrix(r.body, qi, qdi), o);
+    });
+  });
+  m.def("gravity", [](const model::RobotParams& r, const Array& q) {
+    return over_poses<2>(q, nullptr, nullptr, {2}, [&](const Vec2& qi, const Vec2&, const Vec2&, double* o) {
+      put_matrix(model::gravity_vector(r.body, qi), o);
+    });
+  });
+  m.def("forward_dynamics", [](const model::RobotParams& r, const Array& q, const Array& qd, const Array& tau) {
+    return over_poses<2>(q, &qd, &tau, {2}, [&](const Vec2& qi, const Vec2& qdi, const Vec2& ti, double* o) {
+      put_matrix(model::forward_dynamics(r.body, qi, qdi, ti), o);
+    });
+  });
+  m.def("energy", [](const model::RobotParams& r, const Array& q, const Array& qd) {
+    return over_poses<2>(q, &qd, nullptr, {2}, [&](const Vec2& qi, const Vec2& qdi, const Vec2&, double* o) {
+      o[0] = model::kinetic_energy(r.body, qi, qdi);
+      o[1] = model::potential_energy(r.body, qi);
+    });
+  });
+
+  // ---- measurements, references, controllers
+  py::class_<Measurements>(m, "Measurements", "one sample of every sensor, SI units")
+      .def(py::init<>())
+      .def_readwrite("t_s", &Measurements::t_s, "sample time [s]")
+      .def_readwrite("sequence", &Measurements::sequence, "sample counter")
+      .def_readwrite("angles_rad", &Measurements::angles_rad, "goniometers [theta, phi] [rad]")
+      .def_readwrite("actuator_m", &Measurements::actuator_m, "actuator positions x_i, + when contracting [m]")
+      .def_readwrite("pressure_pa", &Measurements::pressure_pa, "muscle pressures [Pa]")
+      .def_readwrite("force_n", &Measurements::force_n, "force/torque sensor, forces (moving frame) [N]")
+      .def_readwrite("torque_nm", &Measurements::torque_nm, "force/torque sensor, torques (moving frame) [N m]")
+      .def_readwrite("supply_pa", &Measurements::supply_pa, "supply pressure [Pa]");
+  py::class_<control::Reference>(m, "Reference", "a desired trajectory sample")
+      .def(py::init([](const Vec2& q, const Vec2& qd, const Vec2& qdd) {
+             return control::Reference{q, qd, qdd};
+           }),
+           py::arg("q_rad"), py::arg("qd_rad_s") = Vec2::Zero(), py::arg("qdd_rad_s2") = Vec2::Zero())
+      .def_readwrite("q_rad", &control::Reference::q)
+      .def_readwrite("qd_rad_s", &control::Reference::qd)
+      .def_readwrite("qdd_rad_s2", &control::Reference::qdd);
+  py::class_<control::ControlOutput>(m, "ControlOutput", "everything a controller computes in one step")
+      .def_property_readonly("voltage_v", [](const control::ControlOutput& o) -> Vec3 { return o.command.voltage_v; },
+                             "the valve command [V]")
+      .def_property_readonly("vent", [](const control::ControlOutput& o) { return o.command.vent; })
+      .def_readonly("q_hat", &control::ControlOutput::q_hat, "angles used [rad]")
+      .def_readonly("qd_hat", &control::ControlOutput::qd_hat, "estimated angular velocity [rad/s]")
+      .def_readonly("e1", &control::ControlOutput::e1, "q - q_d [rad]")
+      .def_readonly("s", &control::ControlOutput::s, "sliding variable [rad/s]")
+      .def_readonly("tau", &control::ControlOutput::tau, "demanded joint torque [N m]")
+      .def_readonly("tau_achieved", &control::ControlOutput::tau_achieved, "torque of the commanded forces [N m]")
+      .def_readonly("tau_d_hat", &control::ControlOutput::tau_d_hat, "disturbance estimate [N m]")
+      .def_readonly("beta_hat", &control::ControlOutput::beta_hat, "switching gain in use [-]")
+      .def_readonly("force_n", &control::ControlOutput::force_n, "muscle force commands [N]")
+      .def_readonly("pressure_cmd_pa", &control::ControlOutput::pressure_cmd_pa, "pressure commands [Pa]")
+      .def_readonly("flags", &control::ControlOutput::flags, "ControlFlag bits");
+  py::class_<control::Controller>(m, "Controller", "a controller (docs/controllers.md)")
+      .def_property_readonly("name", [](const control::Controller& c) { return std::string(c.name()); })
+      .def("reset", &control::Controller::reset, py::arg("first"),
+           "clears every internal state and starts from a first measurement")
+      .def("step", [](control::Controller& c, const Measurements& meas, const control::Reference& ref, double dt) {
+             control::ControlOutput out;
+             const Status s = c.step(meas, ref, dt, &out);
+             return std::make_pair(out, std::string(to_string(s)));
+           }, py::arg("meas"), py::arg("ref"), py::arg("dt_s"));
+  m.def("make_controller", [](const std::string& name, const control::ControllerConfig& cfg,
+                              const model::RobotParams& robot) {
+    return control::make_controller(name, cfg, robot);
+  }, py::arg("name"), py::arg("config"), py::arg("robot"));
+
+  // ---- the simulated robot
+  py::class_<SimRobot>(m, "SimRobot", "the simulated robot (the true robot of a run's setup)")
+      .def(py::init([](const sim::Scenario& scenario, const OverridePairs& o, std::uint64_t seed) {
+             return std::make_unique<SimRobot>(scenario, to_overrides(o), seed);
+           }),
+           py::arg("scenario"), py::arg("overrides"), py::arg("seed"))
+      .def("reset", &SimRobot::reset, py::arg("seed"), py::arg("q0_rad"), py::arg("pretension_n"))
+      .def("step", &SimRobot::step, py::arg("voltage_v"), py::arg("vent") = false)
+      .def("measure", &SimRobot::measure)
+      .def("true_state", &SimRobot::true_state)
+      .def_property_readonly("period_s", &SimRobot::period_s)
+      .def_property_readonly("seed", &SimRobot::seed)
+      .def_property_readonly("nominal", [](const SimRobot& r) { return r.setup().nominal; })
+      .def_property_readonly("truth", [](const SimRobot& r) { return r.setup().truth; });
+
+  // ---- runs
+  m.def("simulate", &simulate, py::arg("scenario_path"), py::arg("scenario"), py::arg("controller"),
+        py::arg("controller_file"), py::arg("controller_config"), py::arg("seed"), py::arg("overrides"),
+        py::arg("out_dir"), py::arg("overwrite"), py::arg("keep_log"));
+  m.def("reproduce", &reproduce, py::arg("out_dir"), py::arg("overwrite"), py::arg("controllers"),
+        py::arg("subjects"), py::arg("experiments"), py::arg("seed"), py::arg("frequency_hz"), py::arg("periods"),
+        py::arg("jobs"), py::arg("figures"), py::arg("write_logs"));
+}
