@@ -65,3 +65,13 @@ if(TARGET softankle_cli)
   set_tests_properties(ConsoleBrowser.AddAssessRunEstopReloadAndKill PROPERTIES TIMEOUT 900 RUN_SERIAL TRUE
     ENVIRONMENT "SOFTANKLE=$<TARGET_FILE:softankle_cli>;SOFTANKLE_SHOTS=${CMAKE_CURRENT_BINARY_DIR}/console-shots")
 endif()
+
+# The Python package (tests/python, docs/python.md) under Debian's interpreter, the build's package on PYTHONPATH:
+# against the command line (the same figures for the same inputs), against physics, its errors, the GIL, and the
+# examples run to the end.
+if(TARGET softankle_cli AND TARGET softankle_python)
+  add_test(NAME Python.PackageAgainstTheCommandLineAndPhysics
+           COMMAND /usr/bin/python3 -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
+  set_tests_properties(Python.PackageAgainstTheCommandLineAndPhysics PROPERTIES TIMEOUT 600
+    ENVIRONMENT "SOFTANKLE=$<TARGET_FILE:softankle_cli>;PYTHONPATH=${PROJECT_BINARY_DIR}/python;MPLBACKEND=Agg")
+endif()

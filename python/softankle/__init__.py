@@ -298,11 +298,15 @@ class SimRobot:
     the scenario's subject strapped on), at rest at the scenario's pose. step() advances one control period with
     the valve command held; measure() reads every sensor (with their noise); true_state() the plant's own state."""
 
-    _default_scenario = {"name": "python", "duration_s": 1.0}
-
     def __init__(self, scenario: Source = None, seed: int = 1, overrides: Overrides = None):
-        sc = scenario if isinstance(scenario, Scenario) else load_scenario(
-            self._default_scenario if scenario is None else scenario, _doc_pairs_dict(overrides, "scenario"))
+        """`scenario` (a path, a shipped name, a dict or a Scenario) gives the robot, truth and subject files and
+        the initial pose; by default the shipped robot and truth, no subject, at home. `overrides` as simulate's."""
+        if scenario is None:
+            sc = _c.bare_scenario()
+        elif isinstance(scenario, Scenario):
+            sc = scenario
+        else:
+            sc = load_scenario(scenario, _doc_pairs_dict(overrides, "scenario"))
         self._robot = _c.SimRobot(sc, _override_pairs(overrides), int(seed))
 
     def reset(self, seed: Optional[int] = None, q0_rad: Any = (0.0, 0.0), pretension_n: float = 60.0) -> None:
@@ -351,8 +355,10 @@ def _doc_pairs_dict(overrides: Overrides, document: str) -> Optional[Dict[str, A
 # ---- runs -------------------------------------------------------------------------------------------------------
 @dataclass
 class SimulateResult:
-    """One run: `summary` is what `softankle simulate --json` prints; `metrics` its "metrics"; `log` the records,
-    one numpy column per field, SI units in the names (empty with keep_log=False)."""
+    """One run: `summary` is what `softankle simulate --json` prints; `metrics` its "metrics" (computed over
+    summary["evaluated_window_s"], and only while the controller drove the robot); `log` the records, one numpy
+    column per field, SI units in the names (empty with keep_log=False). The log runs on past the duration through
+    the protective stop (its ramp and vent, ~0.3 s): the column "controlled" is True for the rows before it."""
     summary: Dict[str, Any]
     log: Dict[str, np.ndarray] = field(repr=False)
 

@@ -92,6 +92,12 @@ py::dict log_columns(std::span<const runtime::LogRecord> rows) {
   put_integer(d, "ctrl_flags", rows, &R::ctrl_flags);
   put_integer(d, "clip_flags", rows, &R::clip_flags);
   put_integer(d, "lost_cycles", rows, &R::lost_cycles);
+  {  // the rows while the controller drove the robot (before the protective stop and any intervention)
+    py::array_t<bool> a(static_cast<py::ssize_t>(rows.size()));
+    bool* p = a.mutable_data();
+    for (std::size_t i = 0; i < rows.size(); ++i) p[i] = runtime::controlled(rows[i]);
+    d["controlled"] = a;
+  }
   put_column(d, "q_rad", rows, &R::q);
   put_column(d, "q_d_rad", rows, &R::q_d);
   put_column(d, "x_m", rows, &R::x);
@@ -423,7 +429,17 @@ PYBIND11_MODULE(_softankle, m) {
       .def_readonly("controller", &sim::Scenario::controller);
   py::class_<control::ControllerConfig>(m, "ControllerConfig", "a controller file, validated (docs/controllers.md)")
       .def_readonly("kind", &control::ControllerConfig::kind)
-      .def_readonly("oracle", &control::ControllerConfig::oracle);
+      .def_readonly("oracle", &control::ControllerConfig::oracle)
+      .def_property_readonly("gains", [](const control::ControllerConfig& c) {
+        py::dict d;  // the SMC's gains per axis [theta, phi] (empty for the PIDs)
+        if (c.kind == "bs-smc" || c.kind == "abs-smc") {
+          d["c1"] = c.smc.gains.c1;
+          d["k1"] = c.smc.gains.k1;
+          d["h"] = c.smc.gains.h;
+          d["beta"] = c.smc.gains.beta;
+        }
+        return d;
+      }, "the sliding-mode gains c1, k1, h [1/s] and beta [rad/s], each [theta, phi] (empty for the PIDs)");
 
   using OverridePairs = std::vector<std::pair<std::string, std::string>>;
   m.def("load_robot", [](const std::string& path, const OverridePairs& o) {
@@ -460,6 +476,11 @@ PYBIND11_MODULE(_softankle, m) {
     return config::load_named_controller_config(name, to_overrides(o));
   }, py::arg("name"), py::arg("overrides"));
   m.def("controller_names", &control::controller_names);
+  m.def("bare_scenario", [] {
+    sim::Scenario s;  // the shipped robot and truth, no subject, at rest at home: SimRobot's default
+    s.name = "sim-robot";
+    return s;
+  });
   m.def("check_overrides", [](const OverridePairs& o) { config::check_overrides(to_overrides(o)); });
 
   // ---- the model over N poses (the Python side shapes one pose into N = 1)

@@ -1,0 +1,280 @@
+"""The Python package against the C++ command line and against physics (docs/python.md).
+
+Run by ctest (tests/CMakeLists.txt) with Debian's interpreter, the package of the build on PYTHONPATH and the
+command line in $SOFTANKLE:
+    PYTHONPATH=build/ci/python SOFTANKLE=build/ci/softankle /usr/bin/python3 -m pytest tests/python
+"""
+import json
+import os
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import softankle as sa
+
+CLI = os.environ.get("SOFTANKLE", "")
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def cli(*args, check=True):
+    assert CLI, "set SOFTANKLE to the softankle binary"
+    r = subprocess.run([CLI, *map(str, args)], capture_output=True, text=True, stdin=subprocess.DEVNULL)
+    if check:
+        assert r.returncode == 0, r.stderr
+    return r
+
+
+def poses(n, seed=1, span=0.3):
+    return np.random.default_rng(seed).uniform(-span, span, (n, 2))
+
+
+# ---- kinematics against the command line ------------------------------------------------------------------------
+@pytest.mark.parametrize("theta_deg,phi_deg", [(0.0, 0.0), (5.7, -3.2), (-12.0, 9.5)])
+def test_ik_is_the_command_lines(theta_deg, phi_deg):
+    j = json.loads(cli("ik", "--theta-deg", theta_deg, "--phi-deg", phi_deg, "--json").stdout)
+    p = sa.ik(theta_deg * np.pi / 180.0, phi_deg * np.pi / 180.0)  # deg2rad as in core/types.hpp
+    for key in ("wire_length_m", "actuator_mm", "contraction_pct", "jacobian_m_per_rad"):
+        np.testing.assert_array_equal(getattr(p, key), np.array(j[key]), err_msg=key)
+    assert p.tension_feasible == j["tension_feasible"]
+
+
+def test_fk_is_the_command_lines_and_inverts_ik():
+    q = np.array([0.12, -0.07])
+    a = sa.ik(q).actuator_mm
+    j = json.loads(cli("fk", "--actuator-mm", *a, "--json").stdout)
+    r = sa.fk(a)
+    assert r.converged
+    assert r.theta_deg == pytest.approx(j["theta_deg"], abs=1e-12)
+    assert r.phi_deg == pytest.approx(j["phi_deg"], abs=1e-12)
+    assert r.iterations == j["iterations"]
+    np.testing.assert_allclose(r.q_rad, q, atol=1e-9)
+
+
+def test_one_pose_and_many_poses_agree_in_value_shape_and_dtype():
+    q = poses(50)
+    many = sa.ik(q)
+    assert many.wire_length_m.shape == (50, 3) and many.jacobian_m_per_rad.shape == (50, 3, 2)
+    assert many.wire_length_m.dtype == np.float64 and many.tension_feasible.dtype == np.bool_
+    for i in (0, 17, 49):
+        one = sa.ik(q[i])
+        assert one.actuator_mm.shape == (3,) and isinstance(one.tension_feasible, bool)
+        np.testing.assert_array_equal(one.actuator_mm, many.actuator_mm[i])
+        np.testing.assert_array_equal(one.jacobian_m_per_rad, many.jacobian_m_per_rad[i])
+    # theta and phi as two 1-D arrays are the same poses
+    np.testing.assert_array_equal(sa.ik(q[:, 0], q[:, 1]).actuator_mm, many.actuator_mm)
+    np.testing.assert_array_equal(sa.wire_jacobian(q), many.jacobian_m_per_rad)
+    back = sa.fk(many.actuator_mm)
+    assert back.q_rad.shape == (50, 2) and back.converged.all()
+    np.testing.assert_allclose(back.q_rad, q, atol=1e-9)
+    assert sa.mass_matrix(q).shape == (50, 2, 2) and sa.gravity(q).shape == (50, 2)
+    assert sa.forward_dynamics(q, q, q).shape == (50, 2) and sa.coriolis(q, q).shape == (50, 2, 2)
+
+
+def test_the_wire_jacobian_is_the_derivative_of_the_wire_lengths():
+    h = 1e-6
+    for q in poses(5, seed=3):
+        J = sa.wire_jacobian(q)
+        for j in range(2):
+            dq = np.zeros(2)
+            dq[j] = h
+            fd = (sa.ik(q + dq).wire_length_m - sa.ik(q - dq).wire_length_m) / (2 * h)
+            np.testing.assert_allclose(J[:, j], fd, atol=1e-8)
+
+
+def test_bad_shapes_are_refused_with_the_shape_named():
+    with pytest.raises(ValueError, match=r"shape \(2,\) or \(N, 2\)"):
+        sa.ik(np.zeros((4, 3)))
+    with pytest.raises(ValueError, match="qd must have the shape of q"):
+        sa.coriolis(np.zeros((4, 2)), np.zeros((3, 2)))
+    with pytest.raises(ValueError, match=r"\(3,\) or \(N, 3\)"):
+        sa.fk([1.0, 2.0])
+
+
+# ---- dynamics by physics ----------------------------------------------------------------------------------------
+def test_the_mass_matrix_is_symmetric_positive_definite():
+    M = sa.mass_matrix(poses(200, seed=4))
+    np.testing.assert_allclose(M, np.transpose(M, (0, 2, 1)), atol=1e-15)
+    assert (np.linalg.eigvalsh(M) > 0).all()
+
+
+def test_gravity_is_the_gradient_of_the_potential_energy():
+    h = 1e-6
+    zero = np.zeros(2)
+    for q in poses(5, seed=5):
+        fd = [(sa.energy(q + e * h, zero)[1] - sa.energy(q - e * h, zero)[1]) / (2 * h) for e in np.eye(2)]
+        np.testing.assert_allclose(sa.gravity(q), fd, atol=1e-7)
+
+
+def test_forward_dynamics_solves_the_equation_of_motion_and_mdot_minus_2c_is_skew():
+    rng = np.random.default_rng(6)
+    q, qd, tau = poses(20, seed=6), rng.normal(size=(20, 2)), rng.normal(size=(20, 2))
+    qdd = sa.forward_dynamics(q, qd, tau)
+    M, C, G = sa.mass_matrix(q), sa.coriolis(q, qd), sa.gravity(q)
+    lhs = np.einsum("nij,nj->ni", M, qdd) + np.einsum("nij,nj->ni", C, qd) + G
+    np.testing.assert_allclose(lhs, tau, atol=1e-10)
+    h = 1e-6
+    for i in range(3):
+        Mdot = (sa.mass_matrix(q[i] + h * qd[i]) - sa.mass_matrix(q[i] - h * qd[i])) / (2 * h)
+        S = Mdot - 2 * C[i]
+        np.testing.assert_allclose(S, -S.T, atol=1e-7)
+
+
+# ---- runs against the command line ------------------------------------------------------------------------------
+def test_a_run_is_bit_identical_to_simulate_json(tmp_path):
+    scenario = ROOT / "scenarios" / "step.yaml"
+    r = cli("simulate", scenario, "--controller", "abs-smc", "--seed", 7, "--out", tmp_path / "cli", "--json",
+            "--quiet")
+    expected = json.loads(r.stdout)
+    got = sa.simulate(str(scenario), controller="abs-smc", seed=7)
+    assert got.metrics == expected["metrics"]
+    assert got.metrics["angle_rmsd_deg"][0] > 0
+    assert got.summary["cycles"] == expected["cycles"] and got.completed
+    log = got.log
+    assert len(log["t_s"]) == got.summary["cycles"] and log["q_rad"].shape == (len(log["t_s"]), 2)
+    assert log["cycle"].dtype == np.int64 and log["p_pa"].shape[1] == 3
+    assert (np.diff(log["t_s"]) > 0).all()
+    # the controller drove the robot up to the duration; the protective stop (ramp, vent) follows it
+    assert log["controlled"][log["t_s"] < got.summary["duration_s"] - 0.01].all() and not log["controlled"][-1]
+    # the measured angles are the true ones plus sensor noise of a few hundredths of a degree
+    assert np.abs(np.degrees(log["q_rad"] - log["q_true_rad"])).max() < 0.2
+
+
+def test_overrides_are_the_command_lines_set(tmp_path):
+    scenario = ROOT / "scenarios" / "step.yaml"
+    sets = {"truth.mass_scale": 1.4, "controller.gains.k1": [7.0, 7.0], "scenario.duration_s": 14}
+    args = []
+    for k, v in sets.items():
+        args += ["--set", f"{k}={json.dumps(v)}"]
+    r = cli("simulate", scenario, "--controller", "bs-smc", "--out", tmp_path, "--json", "--quiet", *args)
+    expected = json.loads(r.stdout)
+    got = sa.simulate(str(scenario), controller="bs-smc", overrides=sets, keep_log=False)
+    assert got.metrics == expected["metrics"] and got.log == {}
+    assert got.summary["duration_s"] == 14
+    plain = sa.simulate(str(scenario), controller="bs-smc", overrides={"scenario.duration_s": 14}, keep_log=False)
+    assert plain.metrics != got.metrics  # a heavier true robot and another gain change the run
+    cfg = sa.load_controller_config("bs-smc", overrides={"gains.k1": [7.0, 7.5]})
+    np.testing.assert_array_equal(cfg.gains["k1"], [7.0, 7.5])
+    np.testing.assert_array_equal(sa.load_controller_config("bs-smc").gains["k1"], [6.0, 6.0])
+
+
+def test_a_dict_scenario_and_a_dict_controller_give_the_files_run():
+    import yaml  # Debian's python3-yaml (scripts/install-deps.sh)
+    sc = yaml.safe_load((ROOT / "scenarios" / "step.yaml").read_text())
+    ctrl = yaml.safe_load((ROOT / "config" / "controllers" / "bs-smc.yaml").read_text())
+    from_files = sa.simulate("step", controller="bs-smc", keep_log=False)
+    from_dicts = sa.simulate(sc, controller="bs-smc", controller_config=ctrl, keep_log=False)
+    assert from_dicts.metrics == from_files.metrics
+
+
+# ---- errors -----------------------------------------------------------------------------------------------------
+def test_bad_configuration_raises_error_with_every_problem():
+    with pytest.raises(sa.ConfigError) as e:
+        sa.load_truth(overrides={"mass_scale": -1, "muscle_spread": 3})
+    keys = sorted(p["key"] for p in e.value.problems)
+    assert keys == ["mass_scale", "muscle_spread"]
+    assert "expected a number in (0, 10] (set by an override)" in str(e.value)
+    assert isinstance(e.value, sa.Error) and isinstance(e.value, ValueError)
+    with pytest.raises(sa.Error, match="did you mean mass_scale"):
+        sa.load_truth({"mass_scal": 1.0})
+
+
+def test_an_error_has_the_command_lines_text(tmp_path):
+    r = cli("simulate", ROOT / "scenarios" / "step.yaml", "--controller", "bs-smc", "--out", tmp_path, "--quiet",
+            "--set", "robot.valve.time_constant_s=[1, 2]", check=False)
+    assert r.returncode == 2
+    with pytest.raises(sa.Error) as e:
+        sa.simulate("step", controller="bs-smc", overrides={"robot.valve.time_constant_s": [1, 2]})
+    assert r.stderr.strip() == "error: " + str(e.value)
+    with pytest.raises(sa.Error, match="not a shipped scenario"):
+        sa.simulate("no-such-scenario")
+    with pytest.raises(sa.Error, match="the document one of scenario, robot"):
+        sa.simulate("step", controller="bs-smc", overrides={"trut.mass_scale": 1})
+
+
+# ---- the simulated robot and a controller in a Python loop ------------------------------------------------------
+def test_the_simulated_robot_is_deterministic_by_seed():
+    def trace(seed):
+        robot = sa.SimRobot(seed=seed)
+        out = []
+        for k in range(200):
+            robot.step([2.0 + 0.5 * np.sin(k / 20), 1.5, 1.5])
+            out.append(robot.measure().angles_rad)
+        return np.array(out)
+    a, b, c = trace(3), trace(3), trace(4)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+
+
+def test_a_controller_stepped_from_python_holds_a_pose():
+    robot = sa.SimRobot()
+    ctrl = sa.make_controller("bs-smc")
+    m = robot.measure()
+    ctrl.reset(m)
+    target = np.radians([5.0, -4.0])
+    ref = sa.Reference(target)
+    for _ in range(3000):
+        out, status = ctrl.step(m, ref, robot.period_s)
+        robot.step(out.voltage_v, out.vent)
+        m = robot.measure()
+    assert status == "ok" and out.voltage_v.shape == (3,)
+    # from 6.4 deg away to within 0.7 deg (BS-SMC keeps a small steady error on the true robot's unmodelled effects)
+    np.testing.assert_allclose(np.degrees(robot.true_state()["q_rad"]), [5.0, -4.0], atol=0.7)
+    assert np.isfinite(out.tau_d_hat).all() and (out.pressure_cmd_pa > 0).all()
+
+
+# ---- the GIL, reproduce ----------------------------------------------------------------------------------------
+def test_a_run_releases_the_gil():
+    """While one thread is inside simulate(), another Python thread keeps running."""
+    ticks = [0]
+    running = threading.Event()
+    stop = threading.Event()
+
+    def count():
+        running.set()
+        while not stop.is_set():
+            ticks[0] += 1
+    t = threading.Thread(target=count)
+    t.start()
+    running.wait()
+    start = ticks[0]
+    t0 = time.perf_counter()
+    sa.simulate("step", controller="abs-smc", keep_log=False)
+    inside = ticks[0] - start
+    wall = time.perf_counter() - t0
+    stop.set()
+    t.join()
+    # Held, the GIL would let the counter run only at the call's edges; released, it counts the whole call through.
+    assert inside > 1000, f"{inside} ticks in {wall:.3f} s"
+
+
+def test_reproduce_returns_the_summary_the_command_line_writes(tmp_path):
+    cli("reproduce", "--out", tmp_path / "cli", "--experiments", "step", "--controllers", "bs-smc",
+        "--no-figures", "--no-logs", "--quiet")
+    expected = json.loads((tmp_path / "cli" / "summary.json").read_text())
+    got = sa.reproduce(experiments=["step"], controllers=["bs-smc"])
+    def runs(summary):  # every figure of every run; the log's path differs
+        return [{k: v for k, v in r.items() if k != "log"} for r in summary["runs"]]
+    assert runs(got) == runs(expected) and got["step"] == expected["step"]
+    assert got["step"] and len(got["runs"]) == 1
+    with pytest.raises(sa.Error, match="one of step, sine-no-subject"):
+        sa.reproduce(experiments=["stairs"])
+
+
+# ---- the stubs and the examples ---------------------------------------------------------------------------------
+def test_the_stubs_name_every_public_name():
+    stub = (Path(sa.__file__).parent / "__init__.pyi").read_text()
+    missing = [n for n in sa.__all__ if f" {n}" not in stub and f"\n{n}" not in stub]
+    assert not missing, missing
+
+
+@pytest.mark.parametrize("example", ["tracking", "seed_study", "gain_scan"])
+def test_the_examples_run_to_the_end(example, tmp_path):
+    r = subprocess.run(["/usr/bin/python3", str(ROOT / "examples" / "python" / f"{example}.py"), "--quick", "--out",
+                        str(tmp_path)], capture_output=True, text=True, env=dict(os.environ, MPLBACKEND="Agg"))
+    assert r.returncode == 0, r.stderr
+    pngs = list(tmp_path.glob("*.png"))
+    assert pngs and all(p.stat().st_size > 10000 for p in pngs), r.stdout
