@@ -33,7 +33,7 @@ def step_inputs(robot):
     w, amp = 2 * math.pi * 0.1, math.radians(10.0)
     for i in range(1024):
         t = 1e-3 * (i + 1)
-        q = np.array([amp * math.sin(w * t), amp * math.cos(w * t))])
+        q = np.array([amp * math.sin(w * t), amp * math.cos(w * t)])
         m = sa.Measurements()
         m.t_s, m.sequence = t, i + 1
         m.angles_rad = q + np.array([1e-3 * math.sin(7 * t), -1e-3 * math.cos(5 * t)])
@@ -72,7 +72,11 @@ def main():
     robot = sa.load_robot()
     sa.ik(q, robot=robot)
     t_ik = median_time(lambda: sa.ik(q, robot=robot), args.repeat)
-    print(f"ik over 1e5 poses: {t_ik * 1e3:.2f} ms")
+    def fresh_outputs():  # what returning new arrays costs alone: one 12-MB block (ik's), filled once
+        np.empty(15 * len(q)).fill(1)
+    t_fresh = median_time(fresh_outputs, args.repeat)
+    print(f"ik over 1e5 poses: {t_ik * 1e3:.2f} ms, of which {t_fresh * 1e3:.2f} ms is allocating and first touching "
+          "the returned arrays")
 
     t_sim = median_time(lambda: sa.simulate("sine-subject-1", controller="abs-smc"), args.repeat)
     t_sim_nolog = median_time(lambda: sa.simulate("sine-subject-1", controller="abs-smc", keep_log=False),

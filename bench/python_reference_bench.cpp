@@ -5,6 +5,7 @@
 #include <benchmark/benchmark.h>
 
 #include <cmath>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -29,32 +30,49 @@ std::vector<double> circle(std::size_t n) {
 }
 
 // The loop of softankle.ik over 1e5 poses (src/python/module.cpp, ik): actuator state, Jacobian, feasibility.
-void BM_IkPoses100k(benchmark::State& st) {
+// Into output buffers reused from one iteration to the next (warm in memory), or, as softankle.ik does with the
+// numpy arrays it returns, into buffers allocated for each call (uninitialised, like numpy.empty: the first write
+// of each page faults it in).
+void ik_poses(benchmark::State& st, bool fresh_output) {
   const model::RobotParams robot = config::load_robot(config::config_path("robot.yaml"));
   constexpr std::size_t kN = 100000;
   const std::vector<double> q = circle(kN);
-  std::vector<double> l(3 * kN), a(3 * kN), c(3 * kN), j(6 * kN);
-  std::vector<char> f(kN);
+  std::unique_ptr<double[]> l(new double[3 * kN]), a(new double[3 * kN]), c(new double[3 * kN]),
+      j(new double[6 * kN]);
+  std::unique_ptr<char[]> f(new char[kN]);
   for (auto _ : st) {
+    if (fresh_output) {
+      l.reset(new double[3 * kN]);
+      a.reset(new double[3 * kN]);
+      c.reset(new double[3 * kN]);
+      j.reset(new double[6 * kN]);
+      f.reset(new char[kN]);
+    }
     for (std::size_t i = 0; i < kN; ++i) {
       const Vec2 qi(q[2 * i], q[2 * i + 1]);
-      const auto s = model::actuator_state(robot.geometry, robot.muscle, qi);
-      const Mat32 J = model::wire_jacobian(robot.geometry, qi);
+      Vec3 len;
+      Mat32 J;
+      model::wire_lengths_and_jacobian(robot.geometry, qi, &len, &J);
+      const Vec3 x = model::actuator_from_lengths(robot.geometry, len);
+      const Vec3 kappa = model::contraction_from_lengths(robot.geometry, robot.muscle, len);
       for (int k = 0; k < 3; ++k) {
-        l[3 * i + k] = s.wire_length_m[k];
-        a[3 * i + k] = s.actuator_m[k] * 1e3;
-        c[3 * i + k] = s.contraction[k] * 100;
+        l[3 * i + k] = len[k];
+        a[3 * i + k] = x[k] * 1e3;
+        c[3 * i + k] = kappa[k] * 100;
         j[6 * i + 2 * k] = J(k, 0);
         j[6 * i + 2 * k + 1] = J(k, 1);
       }
-      f[i] = model::tension_feasible(robot.geometry, qi) ? 1 : 0;
+      f[i] = model::null_vector(J).minCoeff() > 0.0 ? 1 : 0;
     }
-    benchmark::DoNotOptimize(l.data());
-    benchmark::DoNotOptimize(j.data());
-    benchmark::DoNotOptimize(f.data());
+    benchmark::DoNotOptimize(l.get());
+    benchmark::DoNotOptimize(j.get());
+    benchmark::DoNotOptimize(f.get());
   }
 }
+void BM_IkPoses100k(benchmark::State& st) { ik_poses(st, false); }
 BENCHMARK(BM_IkPoses100k)->Unit(benchmark::kMillisecond);
+void BM_IkPoses100kFreshOutput(benchmark::State& st) { ik_poses(st, true); }
+BENCHMARK(BM_IkPoses100kFreshOutput)->Unit(benchmark::kMillisecond);
 
 // One ABS-SMC step with the shipped configuration and the nominal robot (softankle.make_controller("abs-smc")),
 // on the inputs python_bench.py feeds (the paper's sine, 1024 samples in a ring).

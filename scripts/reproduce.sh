@@ -9,7 +9,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
 cmake --preset release >/dev/null
-cmake --build --preset release -j "$(nproc)" --target softankle_cli
+cmake --build --preset release -j "$(nproc)" --target softankle_cli softankle_python  # the command and import softankle
 out=results
 args=("$@")
 for ((i = 0; i < ${#args[@]}; i++)); do

@@ -6,6 +6,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdint>
@@ -50,76 +51,106 @@ std::size_t rows_of(const Array& a, py::ssize_t k, const char* what) {
 Array new_array(std::vector<py::ssize_t> shape) { return Array(shape); }
 
 // ---- the log as numpy columns -------------------------------------------------------------------------------------
-template <std::size_t K>
-void put_column(py::dict& out, const char* name, std::span<const runtime::LogRecord> rows,
-                std::array<double, K> runtime::LogRecord::*field) {
-  auto a = new_array({static_cast<py::ssize_t>(rows.size()), static_cast<py::ssize_t>(K)});
-  double* d = a.mutable_data();
-  for (std::size_t i = 0; i < rows.size(); ++i) {
-    for (std::size_t k = 0; k < K; ++k) d[i * K + k] = (rows[i].*field)[k];
+// Every column of the run's records, SI units in the names (docs/python.md lists them). The columns are views into
+// two blocks (float64 and int64), each allocated once: numpy backs a large block with huge pages, so that filling
+// 42 000 rows faults in a few pages instead of thousands (docs/performance.md, "Python").
+using Row = runtime::LogRecord;
+
+template <typename Visitor>
+void visit_columns(Visitor& v) {
+  v.integer("cycle", &Row::cycle);
+  v.scalar("t_s", &Row::t_s);
+  v.scalar("sample_t_s", &Row::sample_t_s);
+  v.scalar("period_s", &Row::period_s);
+  v.integer("hw_state", &Row::hw_state);
+  v.integer("safety_state", &Row::safety_state);
+  v.integer("vent", &Row::vent);
+  v.integer("loop_flags", &Row::loop_flags);
+  v.integer("ctrl_flags", &Row::ctrl_flags);
+  v.integer("clip_flags", &Row::clip_flags);
+  v.integer("lost_cycles", &Row::lost_cycles);
+  v.column("q_rad", &Row::q);
+  v.column("q_d_rad", &Row::q_d);
+  v.column("x_m", &Row::x);
+  v.column("x_d_m", &Row::x_d);
+  v.column("p_pa", &Row::p);
+  v.column("u_ctrl_v", &Row::u_ctrl);
+  v.column("u_v", &Row::u);
+  v.column("p_cmd_pa", &Row::p_cmd);
+  v.column("f_cmd_n", &Row::f_cmd);
+  v.column("s_rad_s", &Row::s);
+  v.column("tau_nm", &Row::tau);
+  v.column("tau_achieved_nm", &Row::tau_achieved);
+  v.column("tau_d_hat_nm", &Row::tau_d_hat);
+  v.column("beta_hat", &Row::beta_hat);
+  v.column("q_true_rad", &Row::q_true);
+  v.column("p_true_pa", &Row::p_true);
+  v.column("f_true_n", &Row::f_true);
+  v.column("tau_human_nm", &Row::tau_human);
+  v.column("tau_voluntary_nm", &Row::tau_voluntary);
+  v.column("tau_ext_nm", &Row::tau_ext);
+  v.scalar("f_ext_n", &Row::f_ext);
+  v.scalar("fault_t_s", &Row::fault_t_s);
+}
+
+/// Counts the columns' widths.
+struct CountColumns {
+  py::ssize_t doubles = 0, integers = 0;
+  template <typename T>
+  void integer(const char*, T Row::*) { ++integers; }
+  void scalar(const char*, double Row::*) { ++doubles; }
+  template <std::size_t K>
+  void column(const char*, std::array<double, K> Row::*) { doubles += static_cast<py::ssize_t>(K); }
+};
+
+/// Fills each column into its place in the blocks and puts its view into the dict.
+struct FillColumns {
+  std::span<const Row> rows;
+  py::dict& out;
+  Array doubles;
+  py::array_t<std::int64_t> integers;
+  double* next_double;
+  std::int64_t* next_integer;
+  py::ssize_t n() const { return static_cast<py::ssize_t>(rows.size()); }
+  template <typename T>
+  void integer(const char* name, T Row::*field) {
+    py::array_t<std::int64_t> a({n()}, next_integer, integers);
+    for (std::size_t i = 0; i < rows.size(); ++i) next_integer[i] = static_cast<std::int64_t>(rows[i].*field);
+    next_integer += n();
+    out[name] = a;
   }
-  out[name] = a;
-}
+  void scalar(const char* name, double Row::*field) {
+    Array a({n()}, next_double, doubles);
+    for (std::size_t i = 0; i < rows.size(); ++i) next_double[i] = rows[i].*field;
+    next_double += n();
+    out[name] = a;
+  }
+  template <std::size_t K>
+  void column(const char* name, std::array<double, K> Row::*field) {
+    Array a({n(), static_cast<py::ssize_t>(K)}, next_double, doubles);
+    for (std::size_t i = 0; i < rows.size(); ++i) {
+      for (std::size_t k = 0; k < K; ++k) next_double[i * K + k] = (rows[i].*field)[k];
+    }
+    next_double += n() * static_cast<py::ssize_t>(K);
+    out[name] = a;
+  }
+};
 
-void put_scalar(py::dict& out, const char* name, std::span<const runtime::LogRecord> rows,
-                double runtime::LogRecord::*field) {
-  auto a = new_array({static_cast<py::ssize_t>(rows.size())});
-  double* d = a.mutable_data();
-  for (std::size_t i = 0; i < rows.size(); ++i) d[i] = rows[i].*field;
-  out[name] = a;
-}
-
-template <typename T>
-void put_integer(py::dict& out, const char* name, std::span<const runtime::LogRecord> rows, T runtime::LogRecord::*field) {
-  py::array_t<std::int64_t> a(static_cast<py::ssize_t>(rows.size()));
-  std::int64_t* d = a.mutable_data();
-  for (std::size_t i = 0; i < rows.size(); ++i) d[i] = static_cast<std::int64_t>(rows[i].*field);
-  out[name] = a;
-}
-
-/// Every column of the run's records, SI units in the names (docs/python.md lists them).
-py::dict log_columns(std::span<const runtime::LogRecord> rows) {
-  using R = runtime::LogRecord;
+py::dict log_columns(std::span<const Row> rows) {
+  CountColumns count;
+  visit_columns(count);
   py::dict d;
-  put_integer(d, "cycle", rows, &R::cycle);
-  put_scalar(d, "t_s", rows, &R::t_s);
-  put_scalar(d, "sample_t_s", rows, &R::sample_t_s);
-  put_scalar(d, "period_s", rows, &R::period_s);
-  put_integer(d, "hw_state", rows, &R::hw_state);
-  put_integer(d, "safety_state", rows, &R::safety_state);
-  put_integer(d, "vent", rows, &R::vent);
-  put_integer(d, "loop_flags", rows, &R::loop_flags);
-  put_integer(d, "ctrl_flags", rows, &R::ctrl_flags);
-  put_integer(d, "clip_flags", rows, &R::clip_flags);
-  put_integer(d, "lost_cycles", rows, &R::lost_cycles);
-  {  // the rows while the controller drove the robot (before the protective stop and any intervention)
-    py::array_t<bool> a(static_cast<py::ssize_t>(rows.size()));
-    bool* p = a.mutable_data();
-    for (std::size_t i = 0; i < rows.size(); ++i) p[i] = runtime::controlled(rows[i]);
-    d["controlled"] = a;
-  }
-  put_column(d, "q_rad", rows, &R::q);
-  put_column(d, "q_d_rad", rows, &R::q_d);
-  put_column(d, "x_m", rows, &R::x);
-  put_column(d, "x_d_m", rows, &R::x_d);
-  put_column(d, "p_pa", rows, &R::p);
-  put_column(d, "u_ctrl_v", rows, &R::u_ctrl);
-  put_column(d, "u_v", rows, &R::u);
-  put_column(d, "p_cmd_pa", rows, &R::p_cmd);
-  put_column(d, "f_cmd_n", rows, &R::f_cmd);
-  put_column(d, "s_rad_s", rows, &R::s);
-  put_column(d, "tau_nm", rows, &R::tau);
-  put_column(d, "tau_achieved_nm", rows, &R::tau_achieved);
-  put_column(d, "tau_d_hat_nm", rows, &R::tau_d_hat);
-  put_column(d, "beta_hat", rows, &R::beta_hat);
-  put_column(d, "q_true_rad", rows, &R::q_true);
-  put_column(d, "p_true_pa", rows, &R::p_true);
-  put_column(d, "f_true_n", rows, &R::f_true);
-  put_column(d, "tau_human_nm", rows, &R::tau_human);
-  put_column(d, "tau_voluntary_nm", rows, &R::tau_voluntary);
-  put_column(d, "tau_ext_nm", rows, &R::tau_ext);
-  put_scalar(d, "f_ext_n", rows, &R::f_ext);
-  put_scalar(d, "fault_t_s", rows, &R::fault_t_s);
+  const auto n = static_cast<py::ssize_t>(rows.size());
+  FillColumns fill{rows, d, Array({std::max<py::ssize_t>(1, count.doubles * n)}),
+                   py::array_t<std::int64_t>({std::max<py::ssize_t>(1, count.integers * n)}), nullptr, nullptr};
+  fill.next_double = fill.doubles.mutable_data();
+  fill.next_integer = fill.integers.mutable_data();
+  visit_columns(fill);
+  // the rows while the controller drove the robot (before the protective stop and any intervention)
+  py::array_t<bool> controlled(n);
+  bool* c = controlled.mutable_data();
+  for (std::size_t i = 0; i < rows.size(); ++i) c[i] = runtime::controlled(rows[i]);
+  d["controlled"] = controlled;
   return d;
 }
 
@@ -264,8 +295,12 @@ std::string reproduce(const std::string& out_dir, bool overwrite, const std::vec
 py::dict ik(const model::RobotParams& robot, const Array& q) {
   const std::size_t n = rows_of(q, 2, "q");
   const auto N = static_cast<py::ssize_t>(n);
-  auto lengths = new_array({N, 3}), actuator = new_array({N, 3}), contraction = new_array({N, 3});
-  auto jac = new_array({N, 3, 2});
+  // The four arrays are views into one block: numpy backs a large block with huge pages, so that filling it
+  // faults in a few pages instead of thousands (1e5 poses: 12 MB; docs/performance.md, "Python").
+  Array block = new_array({15 * N});
+  double* b = block.mutable_data();
+  Array lengths({N, py::ssize_t{3}}, b, block), actuator({N, py::ssize_t{3}}, b + 3 * N, block),
+      contraction({N, py::ssize_t{3}}, b + 6 * N, block), jac({N, py::ssize_t{3}, py::ssize_t{2}}, b + 9 * N, block);
   py::array_t<bool> feasible(N);
   const double* in = q.data();
   double *l = lengths.mutable_data(), *a = actuator.mutable_data(), *c = contraction.mutable_data();
@@ -275,16 +310,20 @@ py::dict ik(const model::RobotParams& robot, const Array& q) {
     py::gil_scoped_release release;
     for (std::size_t i = 0; i < n; ++i) {
       const Vec2 qi(in[2 * i], in[2 * i + 1]);
-      const auto st = model::actuator_state(robot.geometry, robot.muscle, qi);
-      const Mat32 J = model::wire_jacobian(robot.geometry, qi);
+      // One pass for the lengths and the Jacobian; the rest from them (as actuator_state, tension_feasible).
+      Vec3 len;
+      Mat32 J;
+      model::wire_lengths_and_jacobian(robot.geometry, qi, &len, &J);
+      const Vec3 x = model::actuator_from_lengths(robot.geometry, len);
+      const Vec3 kappa = model::contraction_from_lengths(robot.geometry, robot.muscle, len);
       for (int k = 0; k < 3; ++k) {
-        l[3 * i + k] = st.wire_length_m[k];
-        a[3 * i + k] = st.actuator_m[k] * 1e3;
-        c[3 * i + k] = st.contraction[k] * 100;
+        l[3 * i + k] = len[k];
+        a[3 * i + k] = x[k] * 1e3;
+        c[3 * i + k] = kappa[k] * 100;
         j[6 * i + 2 * k] = J(k, 0);
         j[6 * i + 2 * k + 1] = J(k, 1);
       }
-      f[i] = model::tension_feasible(robot.geometry, qi);
+      f[i] = model::null_vector(J).minCoeff() > 0.0;
     }
   }
   py::dict d;
