@@ -278,3 +278,22 @@ def test_the_examples_run_to_the_end(example, tmp_path):
     assert r.returncode == 0, r.stderr
     pngs = list(tmp_path.glob("*.png"))
     assert pngs and all(p.stat().st_size > 10000 for p in pngs), r.stdout
+
+
+def test_cmake_install_puts_a_package_that_finds_its_shipped_files(tmp_path):
+    """cmake --install: the package under lib/python3.X/dist-packages, imported from there, finds share/softankle."""
+    build = Path(sa.__file__).resolve().parents[2]  # <build>/python/softankle/__init__.py
+    r = subprocess.run(["cmake", "--install", str(build), "--prefix", str(tmp_path), "--component", "Unspecified"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    site = next(tmp_path.glob("lib/python3.*/dist-packages"))
+    code = ("import softankle, sys; print(softankle.__file__); print(softankle._installed_share()); "
+            "print(softankle.ik(0.1, 0.0).actuator_mm[1])")
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "SOFTANKLE_CONFIG_DIR")}
+    out = subprocess.run(["/usr/bin/python3", "-c", code], capture_output=True, text=True, cwd=tmp_path,
+                         env=dict(env, PYTHONPATH=str(site)))
+    assert out.returncode == 0, out.stderr
+    file, share, a2 = out.stdout.split()
+    assert file.startswith(str(site)) and share == str(tmp_path / "share" / "softankle")
+    assert (Path(share) / "config" / "robot.yaml").is_file()
+    assert float(a2) == sa.ik(0.1, 0.0).actuator_mm[1]
