@@ -28,7 +28,7 @@ __all__ = [
     "load_scenario", "load_controller_config", "controller_names", "ik", "fk", "wire_jacobian", "mass_matrix",
     "coriolis", "gravity", "forward_dynamics", "energy", "Pose", "FkResult", "Measurements", "Reference",
     "ControlOutput", "Controller", "make_controller", "SimRobot", "simulate", "SimulateResult", "reproduce",
-    "RobotParams", "TruthOffsets", "SubjectsConfig", "Scenario", "ControllerConfig",
+    "RobotParams", "TruthOffsets", "SubjectsConfig", "Scenario", "ControllerConfig", "read_log", "session",
 ]
 
 Error = _c.Error
@@ -424,3 +424,15 @@ def reproduce(out_dir: Optional[PathLike] = None, controllers: Sequence[str] = (
     path = _c.reproduce(os.fspath(out_dir), bool(overwrite), *args)
     with open(path, encoding="utf-8") as f:
         return json.load(f)
+
+
+# ---- logs -------------------------------------------------------------------------------------------------------
+def read_log(path: PathLike) -> Dict[str, Any]:
+    """A run's CSV log (the one format of `simulate`, `run` and sessions: docs/runtime.md, "Records"): one float64
+    numpy column per CSV column, named as in its header (units in the names: theta_deg, x1_mm, p1_bar, ...; an empty
+    cell, as the truth columns of a real robot's log, is NaN), and the text columns (hw_state, safety_state, fault)
+    as lists of str. A last line cut short by a crash is left out."""
+    return dict(_c.read_log(os.fspath(path)))
+
+
+from . import session  # noqa: E402  (the session layer: patients, sessions, assessments)

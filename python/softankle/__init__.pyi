@@ -171,3 +171,7 @@ def reproduce(out_dir: Optional[PathLike] = ..., controllers: Sequence[str] = ..
               experiments: Sequence[str] = ..., seed: Optional[int] = ..., frequency_hz: Optional[float] = ...,
               periods: Optional[int] = ..., jobs: int = ..., figures: bool = ..., write_logs: bool = ...,
               overwrite: bool = ...) -> Dict[str, Any]: ...
+
+def read_log(path: PathLike) -> Dict[str, Any]: ...  # float64 columns by the CSV's names; text columns as List[str]
+
+from . import session as session  # patients, sessions, assessments (softankle/session.py, typed inline)

@@ -141,4 +141,15 @@ session::PatientChanges patient_fields(const std::string& json_text, std::string
   return detail::patient_changes(body, code);
 }
 
+std::string patient_json_text(const session::Patient& p) { return detail::patient_json(p).dump(); }
+
+std::string patient_record_json_text(const session::Database& db, const std::string& code) {
+  const session::Patient p = db.patient(code);
+  nlohmann::json sessions = nlohmann::json::array(), assessments = nlohmann::json::array();
+  for (const auto& s : db.sessions(p.id)) sessions.push_back(detail::session_json(s));
+  for (const auto& a : db.assessments(p.id)) assessments.push_back(detail::assessment_json(a));
+  return nlohmann::json{{"patient", detail::patient_json(p)}, {"sessions", sessions}, {"assessments", assessments}}
+      .dump();
+}
+
 }  // namespace softankle::console

@@ -8,6 +8,9 @@
 
 #include <algorithm>
 #include <array>
+#include <charconv>
+#include <limits>
+#include <string_view>
 #include <cmath>
 #include <cstdint>
 #include <fstream>
@@ -19,16 +22,21 @@
 #include <vector>
 
 #include "softankle/config/loader.hpp"
+#include "softankle/console/console.hpp"
 #include "softankle/config/overrides.hpp"
 #include "softankle/control/controller.hpp"
 #include "softankle/control/factory.hpp"
 #include "softankle/core/error.hpp"
+#include "softankle/core/input_file.hpp"
 #include "softankle/core/types.hpp"
 #include "softankle/experiment/reproduce.hpp"
 #include "softankle/experiment/simulate.hpp"
 #include "softankle/model/dynamics.hpp"
 #include "softankle/model/kinematics.hpp"
 #include "softankle/runtime/record.hpp"
+#include "softankle/session/assessment.hpp"
+#include "softankle/session/database.hpp"
+#include "softankle/session/session.hpp"
 #include "softankle/sim/plant.hpp"
 #include "softankle/sim/scenario.hpp"
 
@@ -395,6 +403,149 @@ void put_matrix(const M& m, double* o) {
   }
 }
 
+// ---- the session layer: patients, sessions and assessments on the simulated robot and patient -------------------
+session::SessionRequest session_request(const std::string& data_dir, const std::string& patient, int subject,
+                                        std::optional<double> strength) {
+  session::SessionRequest r;
+  r.data_dir = data_dir;
+  r.patient = patient;
+  r.backend = "sim";  // from Python: the simulated robot and patient only, on simulated time
+  r.fast = true;
+  r.realtime_setup = false;
+  r.subject = subject;
+  if (strength) r.simulated_strength = *strength;
+  return r;
+}
+
+std::string add_patient(const std::string& data_dir, const std::string& fields_json) {
+  std::string code;
+  const session::PatientChanges c = console::patient_fields(fields_json, &code);
+  if (code.empty()) throw Error(Problem{"", "code", "", "the patient's code: 1-32 of A-Z a-z 0-9 - _"});
+  session::Database db(data_dir);
+  if (db.find_patient(code)) throw Error(Problem{"", "code", code, "", 0, "a patient with this code exists already"});
+  session::Patient p;
+  p.code = code;
+  c.apply(&p, /*adding=*/true);
+  return console::patient_json_text(db.add_patient(p));
+}
+
+std::string edit_patient(const std::string& data_dir, const std::string& code, const std::string& fields_json) {
+  std::string given = code;
+  const session::PatientChanges c = console::patient_fields(fields_json, &given);
+  if (given != code) throw Error(Problem{"", "code", given, code, 0, "a patient's code cannot change"});
+  session::Database db(data_dir);
+  session::Patient p = db.patient(code);
+  c.apply(&p, /*adding=*/false);
+  return console::patient_json_text(db.update_patient(p));
+}
+
+std::vector<std::string> list_patients(const std::string& data_dir, const std::string& search) {
+  session::Database db(data_dir);
+  std::vector<std::string> out;
+  for (const auto& p : db.patients(search)) out.push_back(console::patient_json_text(p));
+  return out;
+}
+
+std::string run_session(const std::string& data_dir, const std::string& patient, const std::string& protocol,
+                        int subject, std::optional<double> strength, const session::ProtocolAdjust& adjust) {
+  session::SessionRequest r = session_request(data_dir, patient, subject, strength);
+  r.protocol = protocol;
+  r.adjust = adjust;
+  py::gil_scoped_release release;
+  return session::run_session(r).json;
+}
+
+std::string assess(const std::string& kind, const std::string& data_dir, const std::string& patient, int subject,
+                   std::optional<double> strength, double threshold_nm, double speed_deg_s, int sweeps,
+                   const std::string& controller, bool update_patient) {
+  session::AssessRequest a;
+  a.run = session_request(data_dir, patient, subject, strength);
+  a.threshold_nm = threshold_nm;
+  a.speed_deg_s = speed_deg_s;
+  a.sweeps = sweeps;
+  a.controller = controller;
+  a.update_patient = update_patient;
+  py::gil_scoped_release release;
+  if (kind == "rom") return session::assess_rom(a).json;
+  if (kind == "stiffness") return session::assess_stiffness(a).json;
+  throw Error(Problem{"", "kind", kind, "rom or stiffness"});
+}
+
+// ---- a run's CSV log as numpy columns --------------------------------------------------------------------------
+/// Every column of the log (runtime/record.hpp's CSV form): numbers as float64 (an empty cell, a truth column of a real
+/// robot, is NaN), the text columns (those whose first row is not a number: hw_state, safety_state; and fault) as
+/// lists of str. A last line cut short by a crash (fewer cells) is left out.
+py::dict read_log(const std::string& path) {
+  std::string text;
+  InputFileError error;
+  if (!read_input_file(path, "CSV", std::size_t{1} << 34, &text, &error)) {
+    throw Error(Problem{path, "", error.what, error.expected});
+  }
+  std::vector<std::string> header;
+  std::size_t at = text.find('\n');
+  if (at == std::string::npos) throw Error(Problem{path, "", "", "a CSV log with a header line", 1, "no header"});
+  {
+    std::string line = text.substr(0, at);
+    std::size_t start = 0;
+    for (;;) {
+      const std::size_t c = line.find(',', start);
+      header.push_back(line.substr(start, c == std::string::npos ? std::string::npos : c - start));
+      if (c == std::string::npos) break;
+      start = c + 1;
+    }
+  }
+  const std::size_t width = header.size();
+  std::vector<std::vector<double>> numbers(width);
+  std::vector<std::vector<std::string>> texts(width);
+  std::vector<int> kind(width, -1);  // -1 unknown, 0 number, 1 text
+  std::vector<std::string_view> cells(width);
+  ++at;
+  while (at < text.size()) {
+    std::size_t end = text.find('\n', at);
+    if (end == std::string::npos) break;  // no newline: cut short
+    const std::string_view line(text.data() + at, end - at);
+    at = end + 1;
+    std::size_t n = 0, start = 0;
+    while (n + 1 < width) {  // the last column takes the rest of the line (a fault's text)
+      const std::size_t c = line.find(',', start);
+      if (c == std::string_view::npos) break;
+      cells[n++] = line.substr(start, c - start);
+      start = c + 1;
+    }
+    if (n + 1 != width) continue;  // fewer cells: cut short
+    cells[n] = line.substr(start);
+    for (std::size_t k = 0; k < width; ++k) {
+      const std::string_view c = cells[k];
+      double v = std::numeric_limits<double>::quiet_NaN();
+      bool number = c.empty();
+      if (!c.empty()) {
+        const auto [p, ec] = std::from_chars(c.data(), c.data() + c.size(), v);
+        number = ec == std::errc() && p == c.data() + c.size();
+      }
+      if (kind[k] < 0 && (!c.empty() || header[k] == "fault")) {
+        kind[k] = number && header[k] != "fault" ? 0 : 1;
+        if (kind[k] == 1) texts[k].assign(numbers[k].size(), std::string());  // the empty cells before it
+      }
+      if (kind[k] == 1) {
+        texts[k].emplace_back(c);
+      } else {
+        numbers[k].push_back(number ? v : std::numeric_limits<double>::quiet_NaN());
+      }
+    }
+  }
+  py::dict d;
+  for (std::size_t k = 0; k < width; ++k) {
+    if (kind[k] == 1) {
+      d[py::str(header[k])] = texts[k];
+    } else {
+      py::array_t<double> a(static_cast<py::ssize_t>(numbers[k].size()));
+      std::copy(numbers[k].begin(), numbers[k].end(), a.mutable_data());
+      d[py::str(header[k])] = a;
+    }
+  }
+  return d;
+}
+
 void translate_error(const Error& e, const py::object& type) {
   py::list problems;
   for (const Problem& p : e.problems()) {
@@ -620,7 +771,34 @@ PYBIND11_MODULE(_softankle, m) {
       .def_property_readonly("nominal", [](const SimRobot& r) { return r.setup().nominal; })
       .def_property_readonly("truth", [](const SimRobot& r) { return r.setup().truth; });
 
+  // ---- the session layer
+  m.def("default_data_dir", &session::default_data_dir);
+  m.def("resolve_data_dir", &session::resolve_data_dir);
+  m.def("add_patient", &add_patient, py::arg("data_dir"), py::arg("fields_json"));
+  m.def("edit_patient", &edit_patient, py::arg("data_dir"), py::arg("code"), py::arg("fields_json"));
+  m.def("list_patients", &list_patients, py::arg("data_dir"), py::arg("search"));
+  m.def("patient_record", [](const std::string& data_dir, const std::string& code) {
+    session::Database db(data_dir);
+    return console::patient_record_json_text(db, code);
+  }, py::arg("data_dir"), py::arg("code"));
+  m.def("run_session", [](const std::string& data_dir, const std::string& patient, const std::string& protocol,
+                          int subject, std::optional<double> strength, std::optional<double> range_fraction,
+                          std::optional<double> speed, std::optional<int> repetitions,
+                          std::optional<double> assistance) {
+    session::ProtocolAdjust adj;
+    adj.range_fraction = range_fraction;
+    adj.peak_speed_deg_s = speed;
+    adj.repetitions = repetitions;
+    adj.assistance_level = assistance;
+    return run_session(data_dir, patient, protocol, subject, strength, adj);
+  }, py::arg("data_dir"), py::arg("patient"), py::arg("protocol"), py::arg("subject"), py::arg("strength"),
+     py::arg("range_fraction"), py::arg("speed_deg_s"), py::arg("repetitions"), py::arg("assistance_level"));
+  m.def("assess", &assess, py::arg("kind"), py::arg("data_dir"), py::arg("patient"), py::arg("subject"),
+        py::arg("strength"), py::arg("threshold_nm"), py::arg("speed_deg_s"), py::arg("sweeps"),
+        py::arg("controller"), py::arg("update_patient"));
+
   // ---- runs
+  m.def("read_log", &read_log, py::arg("path"));
   m.def("simulate", &simulate, py::arg("scenario_path"), py::arg("scenario"), py::arg("controller"),
         py::arg("controller_file"), py::arg("controller_config"), py::arg("seed"), py::arg("overrides"),
         py::arg("out_dir"), py::arg("overwrite"), py::arg("keep_log"));

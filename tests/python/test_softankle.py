@@ -297,3 +297,53 @@ def test_cmake_install_puts_a_package_that_finds_its_shipped_files(tmp_path):
     assert file.startswith(str(site)) and share == str(tmp_path / "share" / "softankle")
     assert (Path(share) / "config" / "robot.yaml").is_file()
     assert float(a2) == sa.ik(0.1, 0.0).actuator_mm[1]
+
+
+# ---- the session layer ------------------------------------------------------------------------------------------
+def test_patients_and_sessions_from_python_are_the_command_lines(tmp_path):
+    from softankle import session
+    data = tmp_path / "clinic"
+    stored = session.add_patient("P-7", data_dir=data, side="left", mass_kg=64, height_m=1.68,
+                                 limit_inversion_deg=20, notes="trial")
+    assert stored["side"] == "left" and stored["limit_inversion_deg"] == 20
+    shown = json.loads(cli("patient", "show", "P-7", "--data", data, "--json").stdout)
+    assert shown["mass_kg"] == 64 and shown["side"] == "left" and shown["notes"] == "trial"
+    assert shown["limits"]["range_deg"]["inversion"] == 20
+    assert [p["code"] for p in session.patients(data)] == ["P-7"]
+    assert session.edit_patient("P-7", data_dir=data, mass_kg=66)["mass_kg"] == 66
+    with pytest.raises(sa.Error, match="a patient with this code exists already"):
+        session.add_patient("P-7", data_dir=data)
+    with pytest.raises(sa.Error) as e:
+        session.add_patient("P-8", data_dir=data, mass_kg=-3, heigth_m=1.7)
+    assert "heigth_m: not a field of a patient" in str(e.value)
+    # the same session by the command line and from Python, on the simulated patient, gives the same figures
+    expected = json.loads(cli("session", "run", "passive-rom", "--patient", "P-7", "--data", data, "--fast",
+                              "--repetitions", 1, "--json").stdout)
+    got = session.run("passive-rom", "P-7", data_dir=data, repetitions=1)
+    assert got["status"] == expected["status"] == "completed"
+    assert got["metrics"] == expected["metrics"]
+    record = session.patient("P-7", data_dir=data)
+    assert len(record["sessions"]) == 2 and record["patient"]["code"] == "P-7"
+    # its log, read back: as many rows as the loop ran, the text columns as text
+    log = sa.read_log(got["log"])
+    assert len(log["t_s"]) >= got["metrics"]["cycles"] and log["hw_state"][0] == "active"
+    assert np.isfinite(log["theta_deg"]).all() and len(log["fault"]) == len(log["t_s"])
+    rom = session.assess_rom("P-7", data_dir=data)
+    assert rom["status"] == "completed" and set(rom["rom_deg"]) == {"dorsiflexion", "plantarflexion", "inversion",
+                                                                   "eversion"}
+
+
+def test_read_log_keeps_nan_for_empty_cells_and_leaves_out_a_cut_line(tmp_path):
+    r = sa.simulate("step", controller="bs-smc", out_dir=tmp_path / "run", overrides={"scenario.duration_s": 11})
+    path = tmp_path / "run" / "log.csv"
+    full = sa.read_log(path)
+    assert len(full["t_s"]) == r.summary["cycles"]
+    np.testing.assert_allclose(full["theta_deg"], np.degrees(r.log["q_rad"][:, 0]), atol=1e-5)
+    lines = path.read_text().splitlines(keepends=True)
+    cut = tmp_path / "cut.csv"
+    header = lines[0].split(",")
+    row = lines[1].split(",")
+    row[header.index("theta_true_deg")] = ""   # a real robot's log has no truth
+    cut.write_text(lines[0] + ",".join(row) + "".join(lines[2:10]) + lines[10][:25])
+    got = sa.read_log(cut)
+    assert len(got["t_s"]) == 9 and np.isnan(got["theta_true_deg"][0]) and not np.isnan(got["theta_true_deg"][1])

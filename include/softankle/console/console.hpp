@@ -13,6 +13,7 @@
 #include <memory>
 #include <string>
 
+#include "softankle/session/database.hpp"
 #include "softankle/session/patient.hpp"
 
 namespace softankle::console {
@@ -42,6 +43,13 @@ std::string default_web_dir();
 /// option of the same name). Sets *code when the body has one. Throws softankle::Error with one problem per field that
 /// is not JSON, not a value of its type, or not a field; the values' ranges are session::validate()'s to check.
 session::PatientChanges patient_fields(const std::string& json_text, std::string* code);
+
+/// A patient as the API sends it (GET /api/patients: code, side, mass_kg, ..., rom_<direction>_deg,
+/// limit_<direction>_deg, peak_*, notes, created_at, updated_at), JSON text: the fields patient_fields() reads.
+std::string patient_json_text(const session::Patient& p);
+/// A patient's record as GET /api/patients/CODE sends it ({"patient", "sessions", "assessments"}), JSON text.
+/// Throws softankle::Error naming the code when there is no such patient.
+std::string patient_record_json_text(const session::Database& db, const std::string& code);
 
 /// Whether a listen host is loopback only ("127.0.0.1", "127.x.y.z", "::1", "localhost").
 bool is_loopback(const std::string& host);
