@@ -347,3 +347,20 @@ def test_read_log_keeps_nan_for_empty_cells_and_leaves_out_a_cut_line(tmp_path):
     cut.write_text(lines[0] + ",".join(row) + "".join(lines[2:10]) + lines[10][:25])
     got = sa.read_log(cut)
     assert len(got["t_s"]) == 9 and np.isnan(got["theta_true_deg"][0]) and not np.isnan(got["theta_true_deg"][1])
+
+
+def test_the_stubs_type_check_the_examples_and_catch_bad_calls(tmp_path):
+    """mypy (Debian's python3-mypy) with the package's stubs: the examples pass; wrong calls are reported."""
+    package = str(Path(sa.__file__).resolve().parents[1])
+    env = dict(os.environ, MYPYPATH=package)
+    args = ["/usr/bin/python3", "-m", "mypy", "--no-incremental", "--ignore-missing-imports",
+            "--cache-dir", str(tmp_path / "cache")]
+    ok = subprocess.run(args + [str(ROOT / "examples" / "python")], capture_output=True, text=True, env=env)
+    assert ok.returncode == 0, ok.stdout + ok.stderr
+    bad = tmp_path / "bad.py"
+    bad.write_text('import softankle\nsoftankle.simulate("step", controler="bs-smc")\n'
+                   'n: int = softankle.ik(0.1, 0.0).actuator_mm\nsoftankle.session.run("passive-rom")\n')
+    out = subprocess.run(args + [str(bad)], capture_output=True, text=True, env=env).stdout
+    assert 'Unexpected keyword argument "controler"' in out
+    assert "bad.py:3: error: Incompatible types in assignment" in out
+    assert 'Missing positional argument "patient"' in out
