@@ -80,8 +80,7 @@ RunStatus snapshot(const LiveStatus& l) {
   for (int i = 0; i < 3; ++i) s.pressure_bar[i] = pa2bar(l.p_pa[i].load(std::memory_order_relaxed));
   s.cycles = l.cycles.load(std::memory_order_relaxed);
   s.overruns = l.overruns.load(std::memory_order_relaxed);
-  const char* f = l.fault.load(std::memory_order_relaxed);
-  s.fault = f != nullptr ? f : "";
+  s.fault = l.fault.load();
   return s;
 }
 

@@ -9,11 +9,43 @@
 #include <cerrno>
 #include <cmath>
 #include <cstring>
+#include <thread>
 
 #include "clock.hpp"
 #include "softankle/model/kinematics.hpp"
 
 namespace softankle::runtime {
+
+void LiveText::store(const char* text) noexcept {
+  std::size_t n = 0;  // unchanged (the usual case, "" every cycle): nothing to write
+  while (n + 1 < kCapacity && text[n] != '\0' && chars_[n].load(std::memory_order_relaxed) == text[n]) ++n;
+  const bool text_ends = n + 1 >= kCapacity || text[n] == '\0';
+  if (text_ends && chars_[n].load(std::memory_order_relaxed) == '\0') return;
+  const std::uint32_t v = version_.load(std::memory_order_relaxed);
+  version_.store(v + 1, std::memory_order_relaxed);  // odd: a store is under way
+  std::atomic_thread_fence(std::memory_order_release);
+  std::size_t i = 0;
+  for (; i + 1 < kCapacity && text[i] != '\0'; ++i) chars_[i].store(text[i], std::memory_order_relaxed);
+  chars_[i].store('\0', std::memory_order_relaxed);
+  version_.store(v + 2, std::memory_order_release);
+}
+
+std::string LiveText::load() const {
+  for (;;) {
+    const std::uint32_t v = version_.load(std::memory_order_acquire);
+    if ((v & 1u) == 0) {
+      std::string out;
+      for (std::size_t i = 0; i < kCapacity; ++i) {
+        const char c = chars_[i].load(std::memory_order_relaxed);
+        if (c == '\0') break;
+        out.push_back(c);
+      }
+      std::atomic_thread_fence(std::memory_order_acquire);
+      if (version_.load(std::memory_order_relaxed) == v) return out;
+    }
+    std::this_thread::yield();
+  }
+}
 
 // ---- clocks -----------------------------------------------------------------------------------------------------
 
@@ -445,7 +477,7 @@ void Loop::record(double t, double dt, const ValveCommand& written, std::uint32_
   for (int i = 0; i < 3; ++i) live_.p_pa[i].store(meas_.pressure_pa[i], std::memory_order_relaxed);
   live_.cycles.store(cycle_ + 1, std::memory_order_relaxed);
   live_.overruns.store(stats_.overruns, std::memory_order_relaxed);
-  live_.fault.store(fault, std::memory_order_relaxed);
+  live_.fault.store(fault);
   if (cycle_ > 0) {
     stats_.min_period_s = std::min(stats_.min_period_s, dt);
     stats_.max_period_s = std::max(stats_.max_period_s, dt);

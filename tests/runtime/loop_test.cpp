@@ -5,8 +5,11 @@
 // a failing record stopping the robot, and the duration histogram.
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <cmath>
 #include <cstring>
+#include <string>
+#include <thread>
 #include <vector>
 
 #include "runtime/runtime_test_support.hpp"
@@ -556,3 +559,44 @@ TEST(DurationHistogram, QuantilesOfKnownSamples) {
 
 }  // namespace
 }  // namespace softankle::runtime
+
+// The live fault text: a reader on another thread sees one whole text or another, never a mix or a torn one, while
+// the loop's thread changes it (in the ThreadSanitizer pass: no data race either); an unchanged text writes nothing.
+TEST(LiveText, AReaderSeesWholeTextsWhileTheWriterChangesThem) {
+  softankle::runtime::LiveText text;
+  EXPECT_EQ(text.load(), "");
+  const char* a = "velocity-limit phi_rate=1.534 limit=1.5";
+  const char* b = "comm-watchdog stale_frames=21 limit=20";
+  std::atomic<bool> done{false};
+  std::thread writer([&] {
+    for (int i = 0; i < 20000; ++i) text.store((i % 3 == 0) ? a : (i % 3 == 1) ? b : "");
+    done.store(true);
+  });
+  int seen_a = 0, seen_b = 0, seen_empty = 0, other = 0;
+  while (!done.load()) {
+    const std::string s = text.load();
+    if (s == a) {
+      ++seen_a;
+    } else if (s == b) {
+      ++seen_b;
+    } else if (s.empty()) {
+      ++seen_empty;
+    } else {
+      ++other;
+      ADD_FAILURE() << "a torn text: " << s;
+    }
+  }
+  writer.join();
+  EXPECT_EQ(other, 0);
+  EXPECT_GT(seen_a + seen_b + seen_empty, 0);
+  // a text longer than the capacity is cut; the same text again leaves it as it is
+  const std::string long_text(100, 'x');
+  text.store(long_text.c_str());
+  EXPECT_EQ(text.load(), std::string(softankle::runtime::LiveText::kCapacity - 1, 'x'));
+  text.store(long_text.c_str());
+  EXPECT_EQ(text.load().size(), softankle::runtime::LiveText::kCapacity - 1);
+  text.store("short");
+  EXPECT_EQ(text.load(), "short");
+  text.store("");
+  EXPECT_EQ(text.load(), "");
+}

@@ -150,6 +150,22 @@ struct LoopStats {
 };
 
 /// A snapshot any thread may read while the loop runs (relaxed atomics, updated every cycle).
+/// A short text that one thread (the loop) writes and any thread reads, never half-written: a copy in atomic
+/// characters under a sequence counter (a seqlock). store() writes only when the text changed (normally never: ""),
+/// is noexcept and allocation-free; load() retries while a store is under way.
+class LiveText {
+ public:
+  static constexpr std::size_t kCapacity = 64;  ///< with the NUL; longer texts are cut
+  /// The writer's thread only.
+  void store(const char* text) noexcept;
+  /// Any thread.
+  std::string load() const;
+
+ private:
+  std::atomic<std::uint32_t> version_{0};
+  std::atomic<char> chars_[kCapacity] = {};
+};
+
 struct LiveStatus {
   std::atomic<double> t_s{0.0};
   std::atomic<std::uint8_t> hw_state{0};
@@ -160,7 +176,7 @@ struct LiveStatus {
   std::atomic<double> p_pa[3] = {0.0, 0.0, 0.0};
   std::atomic<std::uint64_t> cycles{0};
   std::atomic<std::uint64_t> overruns{0};
-  std::atomic<const char*> fault{""};
+  LiveText fault;                          ///< the present fault and what tripped it ("" when none)
   std::atomic<bool> paused{false};         ///< a pause was asked for and not yet resumed
   std::atomic<double> path_t_s{0.0};       ///< the trajectory's own time (loop time less the time paused) [s]
 };
