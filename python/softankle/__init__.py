@@ -28,7 +28,7 @@ __all__ = [
     "load_scenario", "load_controller_config", "controller_names", "ik", "fk", "wire_jacobian", "mass_matrix",
     "coriolis", "gravity", "forward_dynamics", "energy", "Pose", "FkResult", "Measurements", "Reference",
     "ControlOutput", "Controller", "make_controller", "SimRobot", "simulate", "SimulateResult", "reproduce",
-    "RobotParams", "TruthOffsets", "SubjectsConfig", "Scenario", "ControllerConfig", "read_log", "session",
+    "RobotParams", "TruthOffsets", "SubjectsConfig", "Scenario", "ControllerConfig", "read_log", "session", "sweep",
 ]
 
 Error = _c.Error
@@ -424,6 +424,18 @@ def reproduce(out_dir: Optional[PathLike] = None, controllers: Sequence[str] = (
     path = _c.reproduce(os.fspath(out_dir), bool(overwrite), *args)
     with open(path, encoding="utf-8") as f:
         return json.load(f)
+
+
+def sweep(frequencies_hz: Union[str, Sequence[float]] = "0.05:0.5:10",
+          controllers: Sequence[str] = ("bs-smc", "abs-smc"), seed: Optional[int] = None,
+          periods: Optional[int] = None, breakdown_me_pct: float = 25.0, jobs: int = 0) -> Dict[str, Any]:
+    """`softankle sweep`: the sine without subject at each frequency [Hz] (a list, or "FROM:TO:COUNT" / "F1,F2")
+    with each controller; returns sweep.json's content (points with their metrics, amplitude ratio and phase lag, and
+    the frequency at which each controller's worst-axis ME % first exceeds breakdown_me_pct). Releases the GIL."""
+    if isinstance(frequencies_hz, str):
+        frequencies_hz = _c.parse_frequency_list(frequencies_hz)
+    return json.loads(_c.sweep([float(f) for f in frequencies_hz], list(controllers), seed, periods,
+                               float(breakdown_me_pct), int(jobs)))
 
 
 # ---- logs -------------------------------------------------------------------------------------------------------

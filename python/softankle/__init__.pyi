@@ -172,6 +172,9 @@ def reproduce(out_dir: Optional[PathLike] = ..., controllers: Sequence[str] = ..
               periods: Optional[int] = ..., jobs: int = ..., figures: bool = ..., write_logs: bool = ...,
               overwrite: bool = ...) -> Dict[str, Any]: ...
 
+def sweep(frequencies_hz: Union[str, Sequence[float]] = ..., controllers: Sequence[str] = ...,
+          seed: Optional[int] = ..., periods: Optional[int] = ..., breakdown_me_pct: float = ...,
+          jobs: int = ...) -> Dict[str, Any]: ...
 def read_log(path: PathLike) -> Dict[str, Any]: ...  # float64 columns by the CSV's names; text columns as List[str]
 
 from . import session as session  # patients, sessions, assessments (softankle/session.py, typed inline)

@@ -29,6 +29,7 @@
 #include "softankle/core/error.hpp"
 #include "softankle/core/input_file.hpp"
 #include "softankle/core/types.hpp"
+#include "softankle/experiment/report.hpp"
 #include "softankle/experiment/reproduce.hpp"
 #include "softankle/experiment/simulate.hpp"
 #include "softankle/model/dynamics.hpp"
@@ -798,6 +799,22 @@ PYBIND11_MODULE(_softankle, m) {
         py::arg("controller"), py::arg("update_patient"));
 
   // ---- runs
+  m.def("sweep", [](const std::vector<double>& frequencies_hz, const std::vector<std::string>& controllers,
+                    std::optional<std::uint64_t> seed, std::optional<int> periods, double breakdown_me_pct,
+                    unsigned jobs) {
+    experiment::ReproduceOptions o;
+    o.sweep_frequencies_hz = frequencies_hz;
+    o.controllers = controllers;
+    if (seed) o.overrides.seed = *seed;
+    if (periods) o.overrides.periods = *periods;
+    o.breakdown_me_pct = breakdown_me_pct;
+    o.jobs = jobs;
+    experiment::validate(o);
+    py::gil_scoped_release release;
+    return experiment::render_sweep_json(experiment::sweep_frequency(o, config::default_controller_maker()));
+  }, py::arg("frequencies_hz"), py::arg("controllers"), py::arg("seed"), py::arg("periods"),
+     py::arg("breakdown_me_pct"), py::arg("jobs"));
+  m.def("parse_frequency_list", &experiment::parse_frequency_list, py::arg("spec"));
   m.def("read_log", &read_log, py::arg("path"));
   m.def("simulate", &simulate, py::arg("scenario_path"), py::arg("scenario"), py::arg("controller"),
         py::arg("controller_file"), py::arg("controller_config"), py::arg("seed"), py::arg("overrides"),

@@ -21,12 +21,13 @@ void LiveText::store(const char* text) noexcept {
   while (n + 1 < kCapacity && text[n] != '\0' && chars_[n].load(std::memory_order_relaxed) == text[n]) ++n;
   const bool text_ends = n + 1 >= kCapacity || text[n] == '\0';
   if (text_ends && chars_[n].load(std::memory_order_relaxed) == '\0') return;
+  // No fences (ThreadSanitizer does not model them): each character is a release store, so that a reader that sees
+  // it sees the odd version before it; the even version after them is a release store too.
   const std::uint32_t v = version_.load(std::memory_order_relaxed);
   version_.store(v + 1, std::memory_order_relaxed);  // odd: a store is under way
-  std::atomic_thread_fence(std::memory_order_release);
   std::size_t i = 0;
-  for (; i + 1 < kCapacity && text[i] != '\0'; ++i) chars_[i].store(text[i], std::memory_order_relaxed);
-  chars_[i].store('\0', std::memory_order_relaxed);
+  for (; i + 1 < kCapacity && text[i] != '\0'; ++i) chars_[i].store(text[i], std::memory_order_release);
+  chars_[i].store('\0', std::memory_order_release);
   version_.store(v + 2, std::memory_order_release);
 }
 
@@ -36,11 +37,10 @@ std::string LiveText::load() const {
     if ((v & 1u) == 0) {
       std::string out;
       for (std::size_t i = 0; i < kCapacity; ++i) {
-        const char c = chars_[i].load(std::memory_order_relaxed);
+        const char c = chars_[i].load(std::memory_order_acquire);  // the version below is read after it
         if (c == '\0') break;
         out.push_back(c);
       }
-      std::atomic_thread_fence(std::memory_order_acquire);
       if (version_.load(std::memory_order_relaxed) == v) return out;
     }
     std::this_thread::yield();

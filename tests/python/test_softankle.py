@@ -364,3 +364,15 @@ def test_the_stubs_type_check_the_examples_and_catch_bad_calls(tmp_path):
     assert 'Unexpected keyword argument "controler"' in out
     assert "bad.py:3: error: Incompatible types in assignment" in out
     assert 'Missing positional argument "patient"' in out
+
+
+def test_sweep_is_the_command_lines_sweep_json(tmp_path):
+    cli("sweep", "--frequencies", "0.1,0.3", "--controllers", "bs-smc", "abs-smc", "--periods", 1, "--out", tmp_path,
+        "--no-figures", "--quiet")
+    expected = json.loads((tmp_path / "sweep.json").read_text())
+    got = sa.sweep("0.1,0.3", controllers=["bs-smc", "abs-smc"], periods=1)
+    assert got == expected
+    assert [p["frequency_hz"] for p in got["points"]] == [0.1, 0.3, 0.1, 0.3]
+    assert sa.sweep([0.1, 0.3], controllers=["bs-smc", "abs-smc"], periods=1) == got
+    with pytest.raises(sa.Error, match="COUNT '1' must be an integer"):
+        sa.sweep("0.1:0.5:1")
