@@ -94,7 +94,7 @@ target_compile_definitions(softankle_core PUBLIC EIGEN_MPL2_ONLY)
 target_link_libraries(softankle_control PRIVATE fmt::fmt)
 target_link_libraries(softankle_runtime PRIVATE nlohmann_json::nlohmann_json fmt::fmt PkgConfig::SODIUM)
 target_link_libraries(softankle_config PRIVATE yaml-cpp fmt::fmt)
-target_link_libraries(softankle_experiment PRIVATE nlohmann_json::nlohmann_json fmt::fmt PkgConfig::FFTW)
+target_link_libraries(softankle_experiment PRIVATE nlohmann_json::nlohmann_json fmt::fmt PkgConfig::FFTW SQLiteCpp)
 target_link_libraries(softankle_session PRIVATE SQLiteCpp nlohmann_json::nlohmann_json fmt::fmt)
 target_link_libraries(softankle_console PRIVATE PkgConfig::HTTPLIB nlohmann_json::nlohmann_json fmt::fmt)
 # The whole library: softankle::softankle.

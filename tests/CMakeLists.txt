@@ -12,7 +12,8 @@ set(SOFTANKLE_THREADED_TEST_SOURCES
     runtime/udp_test.cpp
     experiment/reproduce_test.cpp
     session/session_test.cpp
-    console/console_test.cpp)
+    console/console_test.cpp
+    experiment/study_test.cpp)
 if(SOFTANKLE_TSAN)
   list(TRANSFORM SOFTANKLE_THREADED_TEST_SOURCES PREPEND ${CMAKE_CURRENT_SOURCE_DIR}/)
   set(SOFTANKLE_TEST_SOURCES ${SOFTANKLE_THREADED_TEST_SOURCES})

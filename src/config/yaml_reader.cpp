@@ -630,6 +630,16 @@ std::string YamlReader::text(const Node& base, const std::string& key) {
   return n.yaml.Scalar();
 }
 
+std::string YamlReader::yaml_text(const Node& base, const std::string& key) {
+  Node n;
+  if (!resolve(base, key, Mode::kRequired, "a value", &n)) return "";
+  YAML::Emitter e;
+  e.SetMapFormat(YAML::Flow);
+  e.SetSeqFormat(YAML::Flow);
+  e << n.yaml;
+  return e.good() ? std::string(e.c_str()) : std::string();
+}
+
 // ---- fixed-size -------------------------------------------------------------------------------------------------
 void YamlReader::read_numbers(const Node& base, const std::string& key, const Range& range, std::size_t n,
                               double* out) {

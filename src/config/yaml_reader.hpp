@@ -143,6 +143,10 @@ class YamlReader {
   /// A 3x3 nested list, each element in range, symmetric (to 1e-12 of its largest element) and positive definite.
   Mat3 spd_matrix(const Node& base, const std::string& key, const Range& element_range);
 
+  /// The value at base + key as YAML text in flow style ("1.5", "[6, 6]", "{a: 1}"), for handing on as an override;
+  /// "" (and a problem) when it is missing.
+  std::string yaml_text(const Node& base, const std::string& key);
+
   // ---- problems
   /// Records a problem about the value at base + key (file, line and value are filled in from the document).
   /// For cross-checks between keys: the value is the one at key, `expected` says what it must be.

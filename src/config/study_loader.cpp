@@ -1,0 +1,156 @@
+// Study files (docs/studies.md).
+#include <algorithm>
+#include <filesystem>
+
+#include "softankle/config/loader.hpp"
+#include "softankle/config/overrides.hpp"
+#include "softankle/config/study.hpp"
+#include "softankle/core/input_file.hpp"
+#include "softankle/control/factory.hpp"
+#include "yaml_reader.hpp"
+
+namespace softankle::config {
+
+namespace fs = std::filesystem;
+
+std::size_t StudySpec::task_count() const noexcept {
+  std::size_t n = scenarios.size() * controllers.size() * seeds.size();
+  for (const auto& a : grid) n *= a.values.size();
+  if (sample_method != "none") n *= static_cast<std::size_t>(sample_count);
+  return n;
+}
+
+std::string default_scenario_dir() { return (fs::path(default_config_dir()).parent_path() / "scenarios").string(); }
+
+namespace {
+
+constexpr int kMaxTasks = 10000000;
+
+bool known_document(const std::string& key) {
+  const auto& docs = override_documents();
+  const std::size_t dot = key.find('.');
+  return dot != std::string::npos && dot + 1 < key.size() &&
+         std::find(docs.begin(), docs.end(), key.substr(0, dot)) != docs.end();
+}
+
+std::string override_key(YamlReader& r, const Node& n) {
+  const std::string key = r.text(n, "key");
+  if (!key.empty() && !known_document(key)) {
+    r.problem(n, "key", "an override key <document>.<path>, the document one of scenario, robot, truth, subjects, "
+                        "controller (e.g. truth.mass_scale)");
+  }
+  return key;
+}
+
+std::string repeated(double v, int repeat) {
+  const std::string one = format_number(v);
+  if (repeat <= 1) return one;
+  std::string s = "[";
+  for (int i = 0; i < repeat; ++i) {
+    if (i > 0) s.append(", ");
+    s.append(one);
+  }
+  return s + "]";
+}
+
+std::string resolve_scenario(const std::string& study_file, const std::string& name) {
+  std::error_code ec;
+  if (name.find('/') == std::string::npos && name.find(".yaml") == std::string::npos) {
+    return (fs::path(default_scenario_dir()) / (name + ".yaml")).string();
+  }
+  if (fs::path(name).is_absolute()) return name;
+  const fs::path rel = fs::path(study_file).parent_path() / name;
+  return fs::exists(rel, ec) ? rel.string() : name;
+}
+
+}  // namespace
+
+StudySpec load_study(const std::string& path) {
+  YamlReader r(path);
+  StudySpec s;
+  s.file = path;
+  if (!r.loaded()) r.throw_if_problems();
+  {
+    std::string text;
+    InputFileError error;
+    if (read_input_file(path, "YAML", kMaxYamlFileBytes, &text, &error)) s.text = text;
+  }
+  const Node root = r.root();
+  s.name = r.text(root, "name");
+  s.description = r.has(root, "description") ? r.text(root, "description") : "";
+  for (const Node& n : r.list(root, "scenarios", 1, 1000)) {
+    const std::string name = r.text(n, "");
+    if (name.empty()) continue;
+    s.scenarios.push_back(resolve_scenario(path, name));
+    std::error_code ec;
+    if (!fs::is_regular_file(s.scenarios.back(), ec)) {
+      r.problem(n, "", "a scenario file, or the name of a shipped one (scenarios/<name>.yaml)");
+    }
+  }
+  const auto names = control::controller_names();
+  for (const Node& n : r.list(root, "controllers", 1, 100)) {
+    s.controllers.push_back(r.choice(n, "", names));
+  }
+  // seeds: a list, or {from, count}
+  Node seeds;
+  if (r.has(root, "seeds.from")) {
+    const int from = r.integer(root, "seeds.from", 0, 2147483647);
+    const int count = r.integer(root, "seeds.count", 1, 100000);
+    for (int i = 0; i < count && from + static_cast<long long>(i) <= 2147483647LL; ++i) {
+      s.seeds.push_back(static_cast<std::uint64_t>(from) + static_cast<std::uint64_t>(i));
+    }
+  } else {
+    for (const Node& n : r.list(root, "seeds", 1, 100000)) {
+      s.seeds.push_back(static_cast<std::uint64_t>(r.integer(n, "", 0, 2147483647)));
+    }
+  }
+  if (r.has(root, "grid")) {
+    for (const Node& n : r.list(root, "grid", 1, 20)) {
+      StudyAxis a;
+      a.key = override_key(r, n);
+      if (r.has(n, "values")) {
+        for (const Node& v : r.list(n, "values", 1, 10000)) a.values.push_back(r.yaml_text(v, ""));
+      } else {
+        const double from = r.number(n, "range.from", closed(-1e9, 1e9));
+        const double to = r.number(n, "range.to", closed(-1e9, 1e9));
+        const int count = r.integer(n, "range.count", 2, 10000);
+        const int repeat = r.integer_or(n, "range.repeat", 1, 16, 1);
+        for (int i = 0; i < count; ++i) {
+          const double v = from + (to - from) * static_cast<double>(i) / static_cast<double>(count - 1);
+          a.values.push_back(repeated(v, repeat));
+        }
+      }
+      for (const auto& b : s.grid) {
+        if (b.key == a.key) r.problem(n, "key", "a key not already on the grid");
+      }
+      s.grid.push_back(std::move(a));
+    }
+  }
+  if (r.has(root, "sample")) {
+    s.sample_method = r.choice(root, "sample.method", {"random", "latin-hypercube"});
+    s.sample_count = r.integer(root, "sample.count", 1, 1000000);
+    s.sample_seed = static_cast<std::uint64_t>(r.integer_or(root, "sample.seed", 0, 2147483647, 1));
+    for (const Node& n : r.list(root, "sample.parameters", 1, 50)) {
+      StudySampled p;
+      p.key = override_key(r, n);
+      p.from = r.number(n, "from", closed(-1e9, 1e9));
+      p.to = r.number(n, "to", closed(-1e9, 1e9));
+      p.repeat = r.integer_or(n, "repeat", 1, 16, 1);
+      if (!(p.to > p.from)) r.problem(n, "to", "a number greater than from");
+      for (const auto& a : s.grid) {
+        if (a.key == p.key) r.problem(n, "key", "a key that is not also on the grid");
+      }
+      s.sampled.push_back(p);
+    }
+  }
+  if (r.has(root, "metrics")) {
+    for (const Node& n : r.list(root, "metrics", 1, 100)) s.metrics.push_back(r.text(n, ""));
+  }
+  if (r.problem_count() == 0 && s.task_count() > static_cast<std::size_t>(kMaxTasks)) {
+    r.problem(root, "", "a study of at most 10000000 tasks (it has " + std::to_string(s.task_count()) + ")");
+  }
+  r.throw_if_problems();
+  return s;
+}
+
+}  // namespace softankle::config

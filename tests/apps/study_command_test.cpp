@@ -1,0 +1,59 @@
+// `softankle study run` (docs/studies.md): a study's table and its outcome, a rerun that runs nothing, exit 1 when a
+// task failed, exit 2 and a message for a bad file.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "support/shell.hpp"
+#include "support/temp_dir.hpp"
+
+namespace softankle::test {
+namespace {
+
+const std::string kCli = SOFTANKLE_CLI;
+
+TEST(StudyCommand, RunsTheShippedGridThenNothingOnARerun) {
+  TempDir d;
+  const std::string cmd = kCli + " study run " + std::string(SOFTANKLE_SOURCE_DIR) + "/studies/gains-grid.yaml --out " +
+                          d.str() + " --json --quiet";
+  const ShellResult first = run_shell(cmd);
+  ASSERT_EQ(first.code, 0) << first.out;
+  const auto j = nlohmann::json::parse(first.out);
+  EXPECT_EQ(j["tasks"], 32);
+  EXPECT_EQ(j["ran"], 32);
+  EXPECT_EQ(j["failed"], 0);
+  std::ifstream csv(d.path / "results.csv");
+  std::string header, line;
+  std::getline(csv, header);
+  int rows = 0;
+  while (std::getline(csv, line)) ++rows;
+  EXPECT_EQ(rows, 32);
+  EXPECT_EQ(header.rfind("task,scenario,controller,seed,controller.gains.k1,controller.gains.h,status,error,", 0), 0u)
+      << header;
+  const ShellResult again = run_shell(cmd);
+  ASSERT_EQ(again.code, 0) << again.out;
+  EXPECT_EQ(nlohmann::json::parse(again.out)["ran"], 0);
+}
+
+TEST(StudyCommand, AFailedTaskExitsOneABadFileTwo) {
+  TempDir d;
+  std::ofstream(d.path / "f.yaml") << "name: f\nscenarios: [step]\ncontrollers: [bs-smc]\ngrid:\n"
+                                      "  - key: truth.mass_scale\n    values: [-1]\n  - key: scenario.duration_s\n"
+                                      "    values: [11]\nseeds: [1]\n";
+  const ShellResult failed = run_shell(kCli + " study run " + (d.path / "f.yaml").string() + " --out " + d.str() +
+                                       "/out --quiet 2>&1");
+  EXPECT_EQ(failed.code, 1) << failed.out;
+  EXPECT_NE(failed.out.find("1 failed"), std::string::npos) << failed.out;
+  std::ofstream(d.path / "bad.yaml") << "name: bad\nscenarios: [step]\ncontrollers: [lqr]\nseeds: [1]\n";
+  const ShellResult bad = run_shell(kCli + " study run " + (d.path / "bad.yaml").string() + " --out " + d.str() +
+                                    "/bad --quiet 2>&1");
+  EXPECT_EQ(bad.code, 2) << bad.out;
+  EXPECT_NE(bad.out.find("controllers[0] = lqr"), std::string::npos) << bad.out;
+  EXPECT_FALSE(std::filesystem::exists(d.path / "bad"));
+}
+
+}  // namespace
+}  // namespace softankle::test

@@ -1,0 +1,180 @@
+// Studies (docs/studies.md): the file's validation, the tasks' expansion (grid, Latin hypercube), and runs that give
+// the same table whatever the number of threads and however often the study was stopped and resumed; a task that
+// fails is recorded with its error; a folder of another study is refused.
+#include "softankle/experiment/study.hpp"
+
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <set>
+#include <sstream>
+#include <string>
+
+#include "softankle/config/loader.hpp"
+#include "softankle/config/study.hpp"
+#include "softankle/core/error.hpp"
+#include "softankle/experiment/simulate.hpp"
+#include "support/temp_dir.hpp"
+
+namespace softankle::experiment {
+namespace {
+
+namespace fs = std::filesystem;
+
+using test::TempDir;
+
+std::string write(const fs::path& p, const std::string& text) {
+  std::ofstream(p) << text;
+  return p.string();
+}
+
+std::string read(const fs::path& p) {
+  std::ifstream in(p);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+std::vector<Problem> problems_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e.problems();
+  }
+  ADD_FAILURE() << "did not throw";
+  return {};
+}
+
+// 2 controllers x 2 k1 x 2 seeds = 8 short tasks (the step, 11 s).
+const char* kSmall =
+    "name: small\nscenarios: [step]\ncontrollers: [bs-smc, abs-smc]\n"
+    "grid:\n  - key: controller.gains.k1\n    values: [[5, 5], [7, 7]]\n  - key: scenario.duration_s\n"
+    "    values: [11]\nseeds: [1, 2]\nmetrics: [angle_rmsd_deg, angle_me_deg]\n";
+
+TEST(StudyFile, EveryProblemIsNamed) {
+  TempDir d;
+  const auto ps = problems_of([&] {
+    config::load_study(write(d.path / "bad.yaml",
+                             "name: bad\nscenarios: [no-such-scenario]\ncontrollers: [bs-smc, lqr]\n"
+                             "grid:\n  - key: trut.mass_scale\n    values: [1]\n  - key: truth.mass_scale\n"
+                             "    range: {from: 1, to: 2, count: 1}\nseeds: []\n"
+                             "sample:\n  method: sobol\n  count: 4\n  parameters:\n"
+                             "    - {key: truth.muscle_spread, from: 0.2, to: 0.1}\n"));
+  });
+  std::set<std::string> keys;
+  for (const auto& p : ps) keys.insert(p.key);
+  for (const char* k : {"scenarios[0]", "controllers[1]", "grid[0].key", "grid[1].range.count", "seeds",
+                        "sample.method", "sample.parameters[0].to"}) {
+    EXPECT_TRUE(keys.count(k)) << k << " not among the problems";
+  }
+}
+
+TEST(StudyFile, TheShippedGridHasItsTasksInIndexOrder) {
+  const config::StudySpec s = config::load_study(std::string(SOFTANKLE_SOURCE_DIR) + "/studies/gains-grid.yaml");
+  EXPECT_EQ(s.task_count(), 32u);
+  const auto tasks = expand_study(s);
+  ASSERT_EQ(tasks.size(), 32u);
+  for (std::size_t i = 0; i < tasks.size(); ++i) EXPECT_EQ(tasks[i].index, i);
+  // controller outermost after the scenario, then k1, then h, seed innermost
+  EXPECT_EQ(tasks[0].controller, "bs-smc");
+  EXPECT_EQ(tasks[16].controller, "abs-smc");
+  EXPECT_EQ(tasks[0].seed, 1u);
+  EXPECT_EQ(tasks[1].seed, 2u);
+  EXPECT_EQ(tasks[2].overrides[1].value, "[120, 120]");
+  EXPECT_EQ(tasks[4].overrides[0].value, "[6, 6]");
+  EXPECT_EQ(study_parameter_keys(s), (std::vector<std::string>{"controller.gains.k1", "controller.gains.h"}));
+}
+
+TEST(StudyFile, ALatinHypercubePutsOneSampleInEachStratumAndIsFixedByItsSeed) {
+  TempDir d;
+  const auto file = write(d.path / "lhs.yaml",
+                          "name: lhs\nscenarios: [step]\ncontrollers: [bs-smc]\nseeds: [1]\n"
+                          "sample:\n  method: latin-hypercube\n  count: 10\n  seed: 3\n  parameters:\n"
+                          "    - {key: truth.mass_scale, from: 1.0, to: 2.0}\n"
+                          "    - {key: controller.gains.k1, from: 4, to: 8, repeat: 2}\n");
+  const auto s = config::load_study(file);
+  const auto a = expand_study(s), b = expand_study(s);
+  ASSERT_EQ(a.size(), 10u);
+  std::set<int> strata;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    EXPECT_EQ(a[i].overrides[0].value, b[i].overrides[0].value);
+    const double v = std::stod(a[i].overrides[0].value);
+    ASSERT_GE(v, 1.0);
+    ASSERT_LT(v, 2.0);
+    strata.insert(static_cast<int>((v - 1.0) * 10.0));
+    EXPECT_EQ(a[i].overrides[1].value.front(), '[');  // repeat 2: [v, v]
+  }
+  EXPECT_EQ(strata.size(), 10u);
+}
+
+TEST(Study, TheTableIsTheSameOnOneOrTwoThreadsAndAfterAResume) {
+  TempDir d;
+  const auto spec = config::load_study(write(d.path / "small.yaml", kSmall));
+  StudyOptions one;
+  one.out_dir = (d.path / "one").string();
+  one.jobs = 1;
+  const auto r1 = run_study(spec, one);
+  EXPECT_EQ(r1.ran, 8u);
+  EXPECT_EQ(r1.failed, 0u);
+  StudyOptions two;
+  two.out_dir = (d.path / "two").string();
+  two.jobs = 2;
+  run_study(spec, two);
+  EXPECT_EQ(read(r1.results_csv), read(d.path / "two" / "results.csv"));
+  // stopped after three tasks, then resumed: the same table, and a third run runs nothing
+  StudyOptions part;
+  part.out_dir = (d.path / "part").string();
+  part.jobs = 2;
+  part.range = std::make_pair(std::size_t{2}, std::size_t{5});
+  EXPECT_EQ(run_study(spec, part).ran, 3u);
+  part.range.reset();
+  const auto rest = run_study(spec, part);
+  EXPECT_EQ(rest.ran, 5u);
+  EXPECT_EQ(rest.skipped, 3u);
+  EXPECT_EQ(read(r1.results_csv), read(d.path / "part" / "results.csv"));
+  EXPECT_EQ(run_study(spec, part).ran, 0u);
+  // a task's figures are simulate's for the same inputs
+  const auto tasks = expand_study(spec);
+  SimulateRequest req;
+  req.scenario_path = tasks[5].scenario;
+  req.controller = tasks[5].controller;
+  req.has_seed_override = true;
+  req.seed_override = tasks[5].seed;
+  req.overrides = tasks[5].overrides;
+  req.keep_records = false;
+  const auto direct = simulate(req, config::default_controller_maker(req.overrides));
+  std::istringstream lines(read(r1.results_csv));
+  std::string line;
+  for (int i = 0; i <= 6; ++i) std::getline(lines, line);  // the header, then tasks 0..5
+  EXPECT_EQ(line.substr(0, 2), "5,");
+  EXPECT_NE(line.find(fmt::format(",{},", direct.metrics.angle_rmsd_deg[0])), std::string::npos) << line;
+}
+
+TEST(Study, AFailedTaskIsRecordedWithItsErrorAndAnotherStudysFolderIsRefused) {
+  TempDir d;
+  const auto spec = config::load_study(write(
+      d.path / "f.yaml", "name: f\nscenarios: [step]\ncontrollers: [bs-smc]\ngrid:\n  - key: truth.mass_scale\n"
+                         "    values: [1.1, -1]\n  - key: scenario.duration_s\n    values: [11]\nseeds: [1]\n"));
+  StudyOptions o;
+  o.out_dir = (d.path / "out").string();
+  o.jobs = 2;
+  const auto r = run_study(spec, o);
+  EXPECT_EQ(r.failed, 1u);
+  const std::string csv = read(r.results_csv);
+  EXPECT_NE(csv.find("1,step,bs-smc,1,-1,11,failed,"), std::string::npos) << csv;
+  EXPECT_NE(csv.find("expected a number in (0, 10] (set by an override)"), std::string::npos) << csv;
+  EXPECT_NE(csv.find("0,step,bs-smc,1,1.1,11,done,,1,ok,none,"), std::string::npos) << csv;
+  const auto other = config::load_study(write(d.path / "small.yaml", kSmall));
+  const auto ps = problems_of([&] { run_study(other, o); });
+  ASSERT_EQ(ps.size(), 1u);
+  EXPECT_NE(ps[0].message().find("another study"), std::string::npos) << ps[0].message();
+  o.overwrite = true;
+  EXPECT_EQ(run_study(other, o).ran, 8u);
+  EXPECT_EQ(read(r.results_csv).find("failed"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace softankle::experiment
