@@ -5,9 +5,13 @@
 #include <chrono>
 #include <cstdio>
 #include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
 
 #include "commands.hpp"
 #include "softankle/config/study.hpp"
+#include "softankle/core/error.hpp"
 #include "softankle/experiment/study.hpp"
 
 namespace softankle::apps {
@@ -58,11 +62,59 @@ void add_study_commands(CLI::App& app, Registry& reg) {
       ->required();
   run->add_option("--jobs", opt->jobs, "worker threads (default: the available cores)")->check(CLI::Range(0u, 256u));
   run->add_flag("--overwrite", opt->overwrite, "replace the results of another study in --out");
+  auto range = std::make_shared<std::string>();
+  run->add_option("--range", *range, "only the tasks FIRST:LAST (from FIRST, before LAST; what a Slurm array task "
+                                     "runs)");
+  auto slurm = std::make_shared<experiment::SlurmOptions>();
+  auto use_slurm = std::make_shared<bool>(false);
+  run->add_flag("--slurm", *use_slurm, "submit the study as a Slurm job array (sbatch) instead, print the job id; "
+                                       "then `softankle study collect DIR`");
+  run->add_option("--partition", slurm->partition, "--slurm: the partition (default: the cluster's)");
+  run->add_option("--max-parallel", slurm->max_parallel, "--slurm: at most this many array tasks at once (%N)")
+      ->check(CLI::Range(1u, 100000u));
+  run->add_option("--tasks-per-job", slurm->tasks_per_job, "--slurm: study tasks per array task (default 16)")
+      ->check(CLI::Range(std::size_t{1}, std::size_t{100000}));
   run->add_flag("--quiet", *quiet, "no progress on stderr");
   run->add_flag("--json", *json, "print the outcome as one JSON object");
   reg.on(run, [=] {
     const config::StudySpec spec = config::load_study(*file);
-    const auto out = experiment::run_study(spec, *opt, study_progress(*quiet));
+    if (*use_slurm) {
+      if (!range->empty()) throw Error(Problem{"", "--range", *range, "no --range with --slurm (each array task has one)"});
+      slurm->out_dir = opt->out_dir;
+      slurm->overwrite = opt->overwrite;
+      const auto sub = experiment::submit_study_slurm(spec, *slurm);
+      if (*json) {
+        std::puts(fmt::format("{{\"job_id\": \"{}\", \"array_tasks\": {}, \"tasks\": {}, \"script\": \"{}\"}}",
+                              sub.job_id, sub.array_tasks, spec.task_count(), sub.script)
+                      .c_str());
+      } else {
+        fmt::print("{}\n", sub.job_id);
+        fmt::print(stderr, "study {}: {} tasks as {} array tasks, job {} ({}); when it has run: softankle study "
+                           "collect {}\n",
+                   spec.name, spec.task_count(), sub.array_tasks, sub.job_id, sub.script, opt->out_dir);
+      }
+      return 0;
+    }
+    experiment::StudyOptions o = *opt;
+    if (!range->empty()) {
+      const std::size_t colon = range->find(':');
+      std::size_t a = 0, b = 0;
+      try {
+        if (colon == std::string::npos) throw std::invalid_argument("no colon");
+        std::size_t used = 0;
+        a = std::stoull(range->substr(0, colon), &used);
+        if (used != colon) throw std::invalid_argument("FIRST");
+        b = std::stoull(range->substr(colon + 1), &used);
+        if (used != range->size() - colon - 1) throw std::invalid_argument("LAST");
+      } catch (const std::exception&) {
+        throw Error(Problem{"", "--range", *range, "FIRST:LAST, two task numbers"});
+      }
+      if (!(a < b && b <= spec.task_count())) {
+        throw Error(Problem{"", "--range", *range, fmt::format("FIRST < LAST <= {} (the study's tasks)", spec.task_count())});
+      }
+      o.range = std::make_pair(a, b);
+    }
+    const auto out = experiment::run_study(spec, o, study_progress(*quiet));
     if (*json) {
       std::puts(fmt::format("{{\"study\": \"{}\", \"tasks\": {}, \"ran\": {}, \"skipped\": {}, \"failed\": {}, "
                             "\"stopped\": {}, \"results\": \"{}\", \"database\": \"{}\", \"wall_s\": {:.3f}}}",
@@ -75,6 +127,49 @@ void add_study_commands(CLI::App& app, Registry& reg) {
       fmt::print("  results: {}\n  database: {}\n", out.results_csv, out.database);
     }
     return out.failed > 0 ? 1 : 0;
+  });
+
+  auto* collect = study->add_subcommand("collect", "merge a Slurm study's shards into DIR/results.csv; list missing "
+                                                   "and failed tasks (exit 1 when any is missing or failed)");
+  auto dir = std::make_shared<std::string>();
+  auto resubmit = std::make_shared<bool>(false);
+  auto cjson = std::make_shared<bool>(false);
+  collect->add_option("dir", *dir, "the study's --out folder")->required();
+  collect->add_flag("--resubmit-missing", *resubmit, "submit the array tasks of the missing tasks again");
+  collect->add_flag("--json", *cjson, "print the outcome as one JSON object");
+  reg.on(collect, [=] {
+    const auto out = experiment::collect_study(*dir);
+    std::string resubmitted;
+    if (*resubmit && !out.missing_array_tasks.empty()) {
+      experiment::SlurmOptions o;
+      const config::StudySpec spec = experiment::recorded_study(*dir, &o);
+      o.only_array_tasks = out.missing_array_tasks;
+      resubmitted = experiment::submit_study_slurm(spec, o).job_id;
+    }
+    const auto list = [](const std::vector<std::size_t>& v) {
+      std::string s;
+      for (std::size_t i = 0; i < v.size(); ++i) {
+        if (i > 0) s.push_back(',');
+        s.append(std::to_string(v[i]));
+      }
+      return s;
+    };
+    if (*cjson) {
+      std::puts(fmt::format("{{\"tasks\": {}, \"collected\": {}, \"missing\": [{}], \"failed\": [{}], "
+                            "\"stopped\": {}, \"resubmitted_job\": \"{}\", \"results\": \"{}\"}}",
+                            out.tasks, out.collected, list(out.missing), list(out.failed_tasks), out.stopped,
+                            resubmitted, out.results_csv)
+                    .c_str());
+    } else {
+      fmt::print("study: {} of {} tasks collected, {} missing, {} failed, {} stopped by the supervisor\n",
+                 out.collected, out.tasks, out.missing.size(), out.failed, out.stopped);
+      if (!out.missing.empty()) fmt::print("  missing tasks: {} (array tasks {})\n", list(out.missing),
+                                           list(out.missing_array_tasks));
+      if (!out.failed_tasks.empty()) fmt::print("  failed tasks: {}\n", list(out.failed_tasks));
+      if (!resubmitted.empty()) fmt::print("  resubmitted the missing array tasks as job {}\n", resubmitted);
+      fmt::print("  results: {}\n", out.results_csv);
+    }
+    return out.missing.empty() && out.failed == 0 ? 0 : 1;
   });
 }
 

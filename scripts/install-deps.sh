@@ -10,6 +10,7 @@ PACKAGES=(
   libsodium-dev libfftw3-dev libsqlite3-dev libsqlitecpp-dev sqlite3
   libcpp-httplib-dev chromium chromium-driver python3-selenium python3-pytest
   python3-dev pybind11-dev python3-numpy python3-matplotlib python3-yaml python3-mypy
+  slurm-wlm munge
   gnuplot-nox
   clang libclang-rt-14-dev
 )

@@ -76,3 +76,14 @@ if(TARGET softankle_cli AND TARGET softankle_python)
   set_tests_properties(Python.PackageAgainstTheCommandLineAndPhysics PROPERTIES TIMEOUT 600
     ENVIRONMENT "SOFTANKLE=$<TARGET_FILE:softankle_cli>;PYTHONPATH=${PROJECT_BINARY_DIR}/python;MPLBACKEND=Agg")
 endif()
+
+# Studies on a real Slurm (scripts/slurm-test.sh, docs/studies.md): a one-node cluster started for the test from
+# Debian's slurm-wlm and munge, a 64-task study as a job array against the same study run locally, byte for byte, and
+# a lost array task resubmitted. It fails, never skips, when Slurm cannot be started. Not in the sanitizer passes (the
+# daemons are not this project's code, and the same study engine runs there in Study.*).
+if(TARGET softankle_cli AND NOT SOFTANKLE_SANITIZE)
+  add_test(NAME Slurm.AStudyAsAJobArrayIsTheLocalRunByteForByte
+           COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/slurm-test.sh $<TARGET_FILE:softankle_cli>
+                   ${CMAKE_CURRENT_SOURCE_DIR}/studies/slurm-64.yaml ${CMAKE_CURRENT_BINARY_DIR}/slurm-check)
+  set_tests_properties(Slurm.AStudyAsAJobArrayIsTheLocalRunByteForByte PROPERTIES TIMEOUT 600 RUN_SERIAL TRUE)
+endif()

@@ -1,10 +1,12 @@
 #include "softankle/experiment/study.hpp"
 
 #include <SQLiteCpp/SQLiteCpp.h>
+#include <sys/wait.h>
 #include <fmt/format.h>
 
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
 #include <filesystem>
 #include <map>
 #include <mutex>
@@ -98,6 +100,101 @@ std::string csv_cell(const std::string& s) {
   return q + "\"";
 }
 
+/// Opens (making) DIR/study.db for this study: its tables, and the study's definition, which must be the one it holds
+/// (or `overwrite`: the other study's results are removed). Throws Error.
+std::unique_ptr<SQLite::Database> open_study_db(const config::StudySpec& spec, const std::string& dir, bool overwrite) {
+  const std::string file = (fs::path(dir) / "study.db").string();
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) throw Error(Problem{dir, "--out", dir, "a folder that can be made", 0, ec.message()});
+  try {
+    auto db = std::make_unique<SQLite::Database>(file, SQLite::OPEN_READWRITE | SQLite::OPEN_CREATE);
+    db->setBusyTimeout(10000);
+    db->exec("PRAGMA journal_mode = WAL");
+    db->exec("PRAGMA synchronous = FULL");
+    db->exec("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)");
+    db->exec("CREATE TABLE IF NOT EXISTS task (task INTEGER PRIMARY KEY, status TEXT NOT NULL, error TEXT NOT NULL, "
+             "completed INTEGER NOT NULL, supervisor_state TEXT NOT NULL, supervisor_rule TEXT NOT NULL, "
+             "metrics TEXT NOT NULL, wall_s REAL NOT NULL)");
+    SQLite::Statement def(*db, "SELECT value FROM meta WHERE key = 'definition'");
+    if (def.executeStep() && def.getColumn(0).getString() != spec.text) {
+      if (!overwrite) {
+        throw Error(Problem{dir, "--out", dir,
+                            "a new folder, or the folder of this same study (to go on with it); --overwrite replaces it",
+                            0, "it holds the results of another study (another study file, or this one changed)"});
+      }
+      db->exec("DELETE FROM task");
+      db->exec("DELETE FROM meta");
+    }
+    def.reset();
+    const std::string abs_file = spec.file.empty() ? "" : fs::absolute(spec.file).lexically_normal().string();
+    for (const auto& [k, v] : std::vector<std::pair<std::string, std::string>>{
+             {"definition", spec.text}, {"name", spec.name}, {"file", abs_file},
+             {"tasks", std::to_string(spec.task_count())}}) {
+      SQLite::Statement put(*db, "INSERT OR REPLACE INTO meta (key, value) VALUES (?, ?)");
+      put.bind(1, k);
+      put.bind(2, v);
+      put.exec();
+    }
+    return db;
+  } catch (const SQLite::Exception& e) {
+    throw Error(Problem{file, "", "", "", 0, std::string("cannot be used as the study's database: ") + e.what()});
+  }
+}
+
+struct TableCounts {
+  std::size_t rows = 0, failed = 0, stopped = 0;
+};
+
+/// results.csv: every task in the database, by index (docs/studies.md).
+TableCounts write_study_table(const config::StudySpec& spec, const std::vector<StudyTask>& tasks, SQLite::Database& db,
+                              const std::string& path) {
+  TableCounts counts;
+  const std::vector<std::string> keys = study_parameter_keys(spec);
+  std::vector<std::string> metric_names;
+  for (const auto& [name, v] : metric_columns(TrackingMetrics{})) {
+    if (kept(spec, name)) metric_names.push_back(name);
+  }
+  std::string csv = "task,scenario,controller,seed";
+  for (const auto& k : keys) {
+    csv.push_back(',');
+    csv.append(csv_cell(k));
+  }
+  csv += ",status,error,completed,supervisor_state,supervisor_rule";
+  for (const auto& m : metric_names) {
+    csv.push_back(',');
+    csv.append(m);
+  }
+  csv += "\n";
+  SQLite::Statement rows(db, "SELECT task, status, error, completed, supervisor_state, supervisor_rule, metrics FROM "
+                             "task ORDER BY task");
+  while (rows.executeStep()) {
+    const auto i = static_cast<std::size_t>(rows.getColumn(0).getInt64());
+    if (i >= tasks.size()) continue;
+    const StudyTask& t = tasks[i];
+    const std::string status = rows.getColumn(1).getString();
+    const bool completed = rows.getColumn(3).getInt() != 0;
+    ++counts.rows;
+    counts.failed += status == "failed";
+    counts.stopped += status == "done" && !completed;
+    csv += fmt::format("{},{},{},{}", i, csv_cell(fs::path(t.scenario).stem().string()), t.controller, t.seed);
+    for (const auto& o : t.overrides) {
+      csv.push_back(',');
+      csv.append(csv_cell(o.value));
+    }
+    csv += fmt::format(",{},{},{},{},{}", status, csv_cell(rows.getColumn(2).getString()), completed ? 1 : 0,
+                       rows.getColumn(4).getString(), rows.getColumn(5).getString());
+    const nlohmann::json m = nlohmann::json::parse(rows.getColumn(6).getString(), nullptr, false);
+    for (const auto& name : metric_names) {
+      csv += ",";
+      if (m.is_object() && m.contains(name)) csv += number_text(m[name].get<double>());
+    }
+    csv += "\n";
+  }
+  write_file(path, csv);
+  return counts;
+}
+
 }  // namespace
 
 const std::vector<std::string>& study_metric_names() {
@@ -156,51 +253,16 @@ StudyOutcome run_study(const config::StudySpec& spec, const StudyOptions& option
     first = std::min(options.range->first, tasks.size());
     last = std::min(options.range->second, tasks.size());
   }
-  std::error_code ec;
-  fs::create_directories(options.out_dir, ec);
-  if (ec) throw Error(Problem{options.out_dir, "--out", options.out_dir, "a folder that can be made", 0, ec.message()});
   StudyOutcome out;
   out.tasks = tasks.size();
   out.database = (fs::path(options.out_dir) / "study.db").string();
   out.results_csv = (fs::path(options.out_dir) / "results.csv").string();
 
-  std::unique_ptr<SQLite::Database> db;
+  std::unique_ptr<SQLite::Database> db = open_study_db(spec, options.out_dir, options.overwrite);
   std::set<std::size_t> done;
-  try {
-    db = std::make_unique<SQLite::Database>(out.database, SQLite::OPEN_READWRITE | SQLite::OPEN_CREATE);
-    db->setBusyTimeout(10000);
-    db->exec("PRAGMA journal_mode = WAL");
-    db->exec("PRAGMA synchronous = FULL");
-    db->exec("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)");
-    db->exec("CREATE TABLE IF NOT EXISTS task (task INTEGER PRIMARY KEY, status TEXT NOT NULL, error TEXT NOT NULL, "
-             "completed INTEGER NOT NULL, supervisor_state TEXT NOT NULL, supervisor_rule TEXT NOT NULL, "
-             "metrics TEXT NOT NULL, wall_s REAL NOT NULL)");
-    SQLite::Statement def(*db, "SELECT value FROM meta WHERE key = 'definition'");
-    if (def.executeStep()) {
-      if (def.getColumn(0).getString() != spec.text) {
-        if (!options.overwrite) {
-          throw Error(Problem{options.out_dir, "--out", options.out_dir,
-                              "a new folder, or the folder of this same study (to go on with it); --overwrite replaces "
-                              "it",
-                              0, "it holds the results of another study (another study file, or this one changed)"});
-        }
-        db->exec("DELETE FROM task");
-        db->exec("DELETE FROM meta");
-      }
-    }
-    def.reset();
-    SQLite::Statement put(*db, "INSERT OR REPLACE INTO meta (key, value) VALUES (?, ?)");
-    put.bind(1, "definition");
-    put.bind(2, spec.text);
-    put.exec();
-    put.reset();
-    put.bind(1, "name");
-    put.bind(2, spec.name);
-    put.exec();
+  {
     SQLite::Statement q(*db, "SELECT task FROM task");
     while (q.executeStep()) done.insert(static_cast<std::size_t>(q.getColumn(0).getInt64()));
-  } catch (const SQLite::Exception& e) {
-    throw Error(Problem{out.database, "", "", "", 0, std::string("cannot be used as the study's database: ") + e.what()});
   }
 
   std::vector<std::size_t> pending;
@@ -261,49 +323,211 @@ StudyOutcome run_study(const config::StudySpec& spec, const StudyOptions& option
     throw Error(Problem{out.database, "", "", "", 0, "a finished task could not be recorded: " + write_error});
   }
 
-  // The table: every task in the database, by index.
-  const std::vector<std::string> keys = study_parameter_keys(spec);
-  std::vector<std::string> metric_names;
-  for (const auto& [name, v] : metric_columns(TrackingMetrics{})) {
-    if (kept(spec, name)) metric_names.push_back(name);
-  }
-  std::string csv = "task,scenario,controller,seed";
-  for (const auto& k : keys) {
-    csv.push_back(',');
-    csv.append(csv_cell(k));
-  }
-  csv += ",status,error,completed,supervisor_state,supervisor_rule";
-  for (const auto& m : metric_names) {
-    csv.push_back(',');
-    csv.append(m);
-  }
-  csv += "\n";
-  SQLite::Statement rows(*db, "SELECT task, status, error, completed, supervisor_state, supervisor_rule, metrics FROM "
-                              "task ORDER BY task");
-  while (rows.executeStep()) {
-    const auto i = static_cast<std::size_t>(rows.getColumn(0).getInt64());
-    if (i >= tasks.size()) continue;
-    const StudyTask& t = tasks[i];
-    const std::string status = rows.getColumn(1).getString();
-    const bool completed = rows.getColumn(3).getInt() != 0;
-    out.failed += status == "failed";
-    out.stopped += status == "done" && !completed;
-    csv += fmt::format("{},{},{},{}", i, csv_cell(fs::path(t.scenario).stem().string()), t.controller, t.seed);
-    for (const auto& o : t.overrides) {
-      csv.push_back(',');
-      csv.append(csv_cell(o.value));
-    }
-    csv += fmt::format(",{},{},{},{},{}", status, csv_cell(rows.getColumn(2).getString()), completed ? 1 : 0,
-                       rows.getColumn(4).getString(), rows.getColumn(5).getString());
-    const nlohmann::json m = nlohmann::json::parse(rows.getColumn(6).getString(), nullptr, false);
-    for (const auto& name : metric_names) {
-      csv += ",";
-      if (m.is_object() && m.contains(name)) csv += number_text(m[name].get<double>());
-    }
-    csv += "\n";
-  }
-  write_file(out.results_csv, csv);
+  const TableCounts counts = write_study_table(spec, tasks, *db, out.results_csv);
+  out.failed = counts.failed;
+  out.stopped = counts.stopped;
   out.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return out;
+}
+
+}  // namespace softankle::experiment
+
+// ---- Slurm ------------------------------------------------------------------------------------------------------
+namespace softankle::experiment {
+
+namespace {
+
+std::string shell_quote(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+std::string meta_value(SQLite::Database& db, const std::string& key) {
+  SQLite::Statement q(db, "SELECT value FROM meta WHERE key = ?");
+  q.bind(1, key);
+  return q.executeStep() ? q.getColumn(0).getString() : std::string();
+}
+
+void set_meta(SQLite::Database& db, const std::string& key, const std::string& value) {
+  SQLite::Statement put(db, "INSERT OR REPLACE INTO meta (key, value) VALUES (?, ?)");
+  put.bind(1, key);
+  put.bind(2, value);
+  put.exec();
+}
+
+std::string self_path() {
+  std::error_code ec;
+  const fs::path p = fs::read_symlink("/proc/self/exe", ec);
+  return ec ? std::string("softankle") : p.string();
+}
+
+}  // namespace
+
+SlurmSubmission submit_study_slurm(const config::StudySpec& spec, const SlurmOptions& options) {
+  if (options.tasks_per_job < 1 || options.tasks_per_job > 100000) {
+    throw Error(Problem{"", "--tasks-per-job", std::to_string(options.tasks_per_job), "1 to 100000"});
+  }
+  if (spec.file.empty()) throw Error("a study submitted to Slurm needs its file (the array tasks read it)");
+  const std::size_t n = spec.task_count();
+  const std::size_t k = options.tasks_per_job;
+  const std::size_t chunks = (n + k - 1) / k;
+  const fs::path dir = fs::absolute(options.out_dir).lexically_normal();
+  auto db = open_study_db(spec, dir.string(), options.overwrite);
+  const std::string recorded_k = meta_value(*db, "tasks_per_job");
+  if (!recorded_k.empty() && recorded_k != std::to_string(k)) {
+    throw Error(Problem{"", "--tasks-per-job", std::to_string(k), recorded_k + " (what this study's shards were made with)"});
+  }
+  set_meta(*db, "tasks_per_job", std::to_string(k));
+  set_meta(*db, "slurm_partition", options.partition);
+  set_meta(*db, "slurm_max_parallel", std::to_string(options.max_parallel));
+  std::string array;
+  std::size_t count = 0;
+  if (options.only_array_tasks.empty()) {
+    array = chunks > 1 ? fmt::format("0-{}", chunks - 1) : "0";
+    count = chunks;
+  } else {
+    for (const std::size_t i : options.only_array_tasks) {
+      if (i >= chunks) throw Error(Problem{"", "array task", std::to_string(i), fmt::format("0 to {}", chunks - 1)});
+      if (!array.empty()) array.push_back(',');
+      array.append(std::to_string(i));
+      ++count;
+    }
+  }
+  if (options.max_parallel > 0) array += fmt::format("%{}", options.max_parallel);
+  std::error_code ec;
+  fs::create_directories(dir / "slurm", ec);
+  fs::create_directories(dir / "shards", ec);
+  const std::string softankle = options.softankle.empty() ? self_path() : options.softankle;
+  const std::string study_file = fs::absolute(spec.file).lexically_normal().string();
+  std::string script = "#!/bin/bash\n";
+  script += fmt::format("# softankle study {}: {} tasks, {} per array task (docs/studies.md)\n", spec.name, n, k);
+  script += fmt::format("#SBATCH --job-name={}\n", shell_quote("softankle-" + spec.name));
+  script += fmt::format("#SBATCH --array={}\n", array);
+  script += fmt::format("#SBATCH --output={}\n", (dir / "slurm" / "%A_%a.out").string());
+  script += "#SBATCH --ntasks=1\n#SBATCH --cpus-per-task=1\n";
+  if (!options.partition.empty()) script += fmt::format("#SBATCH --partition={}\n", options.partition);
+  script += "set -euo pipefail\n";
+  script += fmt::format("K={}\nN={}\n", k, n);
+  script += "first=$(( SLURM_ARRAY_TASK_ID * K ))\nlast=$(( first + K ))\nif (( last > N )); then last=$N; fi\n";
+  script += fmt::format("exec {} study run {} --out {}/\"$SLURM_ARRAY_TASK_ID\" --range \"$first:$last\" --jobs 1 "
+                        "--quiet\n",
+                        shell_quote(softankle), shell_quote(study_file), shell_quote((dir / "shards").string()));
+  const std::string subs = meta_value(*db, "submissions");
+  const int number = subs.empty() ? 1 : std::stoi(subs) + 1;  // array-1.sbatch, then array-2.sbatch for a resubmission
+  const std::string path = (dir / "slurm" / fmt::format("array-{}.sbatch", number)).string();
+  write_file(path, script);
+  fs::permissions(path, fs::perms::owner_exec | fs::perms::group_exec, fs::perm_options::add, ec);
+  const std::string cmd = shell_quote(options.sbatch) + " --parsable " + shell_quote(path) + " 2>&1";
+  std::FILE* p = ::popen(cmd.c_str(), "r");
+  if (p == nullptr) throw Error("cannot run " + options.sbatch);
+  std::string out;
+  char buf[512];
+  while (std::fgets(buf, sizeof buf, p) != nullptr) out += buf;
+  const int st = ::pclose(p);
+  while (!out.empty() && (out.back() == '\n' || out.back() == '\r')) out.pop_back();
+  if (st != 0) {
+    throw Error(Problem{path, "", "", "", 0,
+                        fmt::format("{} refused the job array (exit {}): {}", options.sbatch, WEXITSTATUS(st),
+                                    out.empty() ? "no message" : out)});
+  }
+  SlurmSubmission s;
+  s.job_id = out.substr(0, out.find(';'));  // --parsable: "ID" or "ID;cluster"
+  s.script = path;
+  s.array_tasks = count;
+  set_meta(*db, "submissions", std::to_string(number));
+  return s;
+}
+
+config::StudySpec recorded_study(const std::string& dir, SlurmOptions* submitted) {
+  const std::string file = (fs::path(dir) / "study.db").string();
+  std::error_code ec;
+  if (!fs::is_regular_file(file, ec)) {
+    throw Error(Problem{dir, "DIR", dir, "the --out folder of a study (it has study.db)", 0, "no study.db in it"});
+  }
+  std::string path, text, k, partition, max_parallel;
+  try {
+    SQLite::Database db(file, SQLite::OPEN_READONLY);
+    path = meta_value(db, "file");
+    text = meta_value(db, "definition");
+    k = meta_value(db, "tasks_per_job");
+    partition = meta_value(db, "slurm_partition");
+    max_parallel = meta_value(db, "slurm_max_parallel");
+  } catch (const SQLite::Exception& e) {
+    throw Error(Problem{file, "", "", "", 0, std::string("cannot be read as a study's database: ") + e.what()});
+  }
+  config::StudySpec spec = config::load_study(path);
+  if (spec.text != text) {
+    throw Error(Problem{path, "", "", "", 0, "the study file changed since " + dir + " was made with it"});
+  }
+  if (submitted != nullptr) {
+    submitted->out_dir = dir;
+    submitted->partition = partition;
+    submitted->max_parallel = max_parallel.empty() ? 0u : static_cast<unsigned>(std::stoul(max_parallel));
+    submitted->tasks_per_job = k.empty() ? 0 : static_cast<std::size_t>(std::stoull(k));
+  }
+  return spec;
+}
+
+CollectOutcome collect_study(const std::string& dir) {
+  SlurmOptions submitted;
+  const config::StudySpec spec = recorded_study(dir, &submitted);
+  const std::vector<StudyTask> tasks = expand_study(spec);
+  auto db = open_study_db(spec, dir, false);
+  std::error_code ec;
+  const fs::path shards = fs::path(dir) / "shards";
+  std::vector<fs::path> files;
+  if (fs::is_directory(shards, ec)) {
+    for (const auto& e : fs::directory_iterator(shards, ec)) {
+      if (fs::is_regular_file(e.path() / "study.db", ec)) files.push_back(e.path() / "study.db");
+    }
+  }
+  std::sort(files.begin(), files.end());
+  for (const auto& f : files) {
+    try {
+      {
+        SQLite::Database shard(f.string(), SQLite::OPEN_READONLY);
+        if (meta_value(shard, "definition") != spec.text) {
+          throw Error(Problem{f.string(), "", "", "", 0, "a shard of another study"});
+        }
+      }
+      SQLite::Statement attach(*db, "ATTACH DATABASE ? AS shard");
+      attach.bind(1, f.string());
+      attach.exec();
+      db->exec("INSERT OR REPLACE INTO task SELECT * FROM shard.task");
+      db->exec("DETACH DATABASE shard");
+    } catch (const SQLite::Exception& e) {
+      throw Error(Problem{f.string(), "", "", "", 0, std::string("cannot be merged: ") + e.what()});
+    }
+  }
+  CollectOutcome out;
+  out.tasks = tasks.size();
+  out.tasks_per_job = submitted.tasks_per_job;
+  out.results_csv = (fs::path(dir) / "results.csv").string();
+  std::set<std::size_t> have;
+  {
+    SQLite::Statement q(*db, "SELECT task, status FROM task ORDER BY task");
+    while (q.executeStep()) {
+      const auto i = static_cast<std::size_t>(q.getColumn(0).getInt64());
+      have.insert(i);
+      if (q.getColumn(1).getString() == "failed") out.failed_tasks.push_back(i);
+    }
+  }
+  for (std::size_t i = 0; i < tasks.size(); ++i) {
+    if (have.count(i) == 0) {
+      out.missing.push_back(i);
+      if (out.tasks_per_job > 0) {
+        const std::size_t chunk = i / out.tasks_per_job;
+        if (out.missing_array_tasks.empty() || out.missing_array_tasks.back() != chunk) {
+          out.missing_array_tasks.push_back(chunk);
+        }
+      }
+    }
+  }
+  const TableCounts counts = write_study_table(spec, tasks, *db, out.results_csv);
+  out.collected = counts.rows;
+  out.failed = counts.failed;
+  out.stopped = counts.stopped;
   return out;
 }
 

@@ -63,4 +63,48 @@ using StudyProgress = std::function<void(std::size_t done, std::size_t total, st
 /// a file that cannot be written; a task that fails is recorded as failed with its error and the study goes on.
 StudyOutcome run_study(const config::StudySpec& spec, const StudyOptions& options, const StudyProgress& progress = {});
 
+// ---- on a Slurm cluster ------------------------------------------------------------------------------------------
+// `study run FILE --out DIR --slurm`: a job array whose array task i runs the tasks [i K, (i + 1) K) of the study
+// (`softankle study run FILE --out DIR/shards/i --range A:B --jobs 1`), each into its own shard; `study collect DIR`
+// merges the shards into DIR/study.db and writes the same results.csv as a local run of the same study.
+
+struct SlurmOptions {
+  std::string out_dir;
+  std::string partition;            ///< "" = the cluster's default
+  unsigned max_parallel = 0;        ///< the array's %N throttle; 0 = none
+  std::size_t tasks_per_job = 16;   ///< K: study tasks per array task (1 to 100000)
+  std::string softankle;            ///< the binary the array tasks run (absolute); "" = this one (/proc/self/exe)
+  std::string sbatch = "sbatch";    ///< the submit command
+  bool overwrite = false;           ///< DIR may hold another study: it is replaced
+  std::vector<std::size_t> only_array_tasks;  ///< non-empty: submit these array tasks only (a resubmission)
+};
+
+struct SlurmSubmission {
+  std::string job_id;               ///< as sbatch --parsable prints it
+  std::string script;               ///< the sbatch script written (DIR/slurm/array-<n>.sbatch)
+  std::size_t array_tasks = 0;      ///< submitted
+};
+
+/// Writes the sbatch script of the study's job array into DIR/slurm/, records the study in DIR/study.db, submits it
+/// and returns the job id. Throws softankle::Error naming what failed (sbatch missing, refused: its message).
+SlurmSubmission submit_study_slurm(const config::StudySpec& spec, const SlurmOptions& options);
+
+struct CollectOutcome {
+  std::size_t tasks = 0;                    ///< in the study
+  std::size_t collected = 0;                ///< in the table now
+  std::size_t failed = 0, stopped = 0;
+  std::vector<std::size_t> missing;         ///< tasks in no shard yet
+  std::vector<std::size_t> missing_array_tasks;  ///< the array tasks that hold them
+  std::vector<std::size_t> failed_tasks;
+  std::size_t tasks_per_job = 0;
+  std::string results_csv;
+};
+
+/// Merges DIR/shards/*/study.db into DIR/study.db and writes DIR/results.csv. The study file is the one recorded in
+/// DIR/study.db, which must be unchanged. Throws softankle::Error for a folder that holds no study or a changed file.
+CollectOutcome collect_study(const std::string& dir);
+
+/// The study of DIR/study.db (its file, checked unchanged) and the Slurm options it was submitted with.
+config::StudySpec recorded_study(const std::string& dir, SlurmOptions* submitted = nullptr);
+
 }  // namespace softankle::experiment
