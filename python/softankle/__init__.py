@@ -28,7 +28,7 @@ __all__ = [
     "load_scenario", "load_controller_config", "controller_names", "ik", "fk", "wire_jacobian", "mass_matrix",
     "coriolis", "gravity", "forward_dynamics", "energy", "Pose", "FkResult", "Measurements", "Reference",
     "ControlOutput", "Controller", "make_controller", "SimRobot", "simulate", "SimulateResult", "reproduce",
-    "RobotParams", "TruthOffsets", "SubjectsConfig", "Scenario", "ControllerConfig", "read_log", "session", "sweep",
+    "RobotParams", "TruthOffsets", "SubjectsConfig", "Scenario", "ControllerConfig", "read_log", "session", "sweep", "study",
 ]
 
 Error = _c.Error
@@ -436,6 +436,27 @@ def sweep(frequencies_hz: Union[str, Sequence[float]] = "0.05:0.5:10",
         frequencies_hz = _c.parse_frequency_list(frequencies_hz)
     return json.loads(_c.sweep([float(f) for f in frequencies_hz], list(controllers), seed, periods,
                                float(breakdown_me_pct), int(jobs)))
+
+
+def study(file: PathLike, out_dir: PathLike, jobs: int = 0, overwrite: bool = False) -> Dict[str, Any]:
+    """`softankle study run FILE --out DIR` (docs/studies.md): the study's tasks not yet in out_dir, on `jobs`
+    threads (0: every core); returns the outcome (tasks, ran, skipped, failed, stopped, paths, wall_s) and
+    "table": results.csv as columns (float64 numpy arrays for the numbers, lists of str for the rest). Releases
+    the GIL."""
+    import csv
+    out = dict(_c.run_study(os.fspath(file), os.fspath(out_dir), int(jobs), bool(overwrite)))
+    with open(out["results"], newline="", encoding="utf-8") as f:
+        rows = list(csv.reader(f))
+    header, body = rows[0], rows[1:]
+    table: Dict[str, Any] = {}
+    for i, name in enumerate(header):
+        cells = [r[i] for r in body]
+        try:
+            table[name] = np.array([float(c) if c else np.nan for c in cells], dtype=np.float64)
+        except ValueError:
+            table[name] = cells
+    out["table"] = table
+    return out
 
 
 # ---- logs -------------------------------------------------------------------------------------------------------

@@ -175,6 +175,7 @@ def reproduce(out_dir: Optional[PathLike] = ..., controllers: Sequence[str] = ..
 def sweep(frequencies_hz: Union[str, Sequence[float]] = ..., controllers: Sequence[str] = ...,
           seed: Optional[int] = ..., periods: Optional[int] = ..., breakdown_me_pct: float = ...,
           jobs: int = ...) -> Dict[str, Any]: ...
+def study(file: PathLike, out_dir: PathLike, jobs: int = ..., overwrite: bool = ...) -> Dict[str, Any]: ...
 def read_log(path: PathLike) -> Dict[str, Any]: ...  # float64 columns by the CSV's names; text columns as List[str]
 
 from . import session as session  # patients, sessions, assessments (softankle/session.py, typed inline)

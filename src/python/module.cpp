@@ -24,6 +24,7 @@
 #include "softankle/config/loader.hpp"
 #include "softankle/console/console.hpp"
 #include "softankle/config/overrides.hpp"
+#include "softankle/config/study.hpp"
 #include "softankle/control/controller.hpp"
 #include "softankle/control/factory.hpp"
 #include "softankle/core/error.hpp"
@@ -32,6 +33,7 @@
 #include "softankle/experiment/report.hpp"
 #include "softankle/experiment/reproduce.hpp"
 #include "softankle/experiment/simulate.hpp"
+#include "softankle/experiment/study.hpp"
 #include "softankle/model/dynamics.hpp"
 #include "softankle/model/kinematics.hpp"
 #include "softankle/runtime/record.hpp"
@@ -815,6 +817,29 @@ PYBIND11_MODULE(_softankle, m) {
   }, py::arg("frequencies_hz"), py::arg("controllers"), py::arg("seed"), py::arg("periods"),
      py::arg("breakdown_me_pct"), py::arg("jobs"));
   m.def("parse_frequency_list", &experiment::parse_frequency_list, py::arg("spec"));
+  m.def("run_study", [](const std::string& file, const std::string& out_dir, unsigned jobs, bool overwrite) {
+    const config::StudySpec spec = config::load_study(file);
+    experiment::StudyOptions o;
+    o.out_dir = out_dir;
+    o.jobs = jobs;
+    o.overwrite = overwrite;
+    experiment::StudyOutcome r;
+    {
+      py::gil_scoped_release release;
+      r = experiment::run_study(spec, o);
+    }
+    py::dict d;
+    d["study"] = spec.name;
+    d["tasks"] = r.tasks;
+    d["ran"] = r.ran;
+    d["skipped"] = r.skipped;
+    d["failed"] = r.failed;
+    d["stopped"] = r.stopped;
+    d["results"] = r.results_csv;
+    d["database"] = r.database;
+    d["wall_s"] = r.wall_s;
+    return d;
+  }, py::arg("file"), py::arg("out_dir"), py::arg("jobs"), py::arg("overwrite"));
   m.def("read_log", &read_log, py::arg("path"));
   m.def("simulate", &simulate, py::arg("scenario_path"), py::arg("scenario"), py::arg("controller"),
         py::arg("controller_file"), py::arg("controller_config"), py::arg("seed"), py::arg("overrides"),

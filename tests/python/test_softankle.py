@@ -376,3 +376,14 @@ def test_sweep_is_the_command_lines_sweep_json(tmp_path):
     assert sa.sweep([0.1, 0.3], controllers=["bs-smc", "abs-smc"], periods=1) == got
     with pytest.raises(sa.Error, match="COUNT '1' must be an integer"):
         sa.sweep("0.1:0.5:1")
+
+
+def test_a_study_from_python_is_the_command_lines(tmp_path):
+    study = ROOT / "studies" / "gains-grid.yaml"
+    cli("study", "run", study, "--out", tmp_path / "cli", "--quiet")
+    got = sa.study(study, tmp_path / "py", jobs=2)
+    assert got["tasks"] == 32 and got["ran"] == 32 and got["failed"] == 0
+    assert Path(got["results"]).read_bytes() == (tmp_path / "cli" / "results.csv").read_bytes()
+    t = got["table"]
+    assert t["controller"][:2] == ["bs-smc", "bs-smc"] and t["angle_rmsd_deg[0]"].shape == (32,)
+    assert sa.study(study, tmp_path / "py")["ran"] == 0  # a rerun runs nothing
