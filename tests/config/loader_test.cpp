@@ -1,5 +1,7 @@
 #include "softankle/config/loader.hpp"
 
+#include "support/problems.hpp"
+
 #include <gtest/gtest.h>
 #include <unistd.h>
 #include <yaml-cpp/yaml.h>
@@ -30,17 +32,7 @@ std::string read_text(const std::string& path) {
   return s.str();
 }
 
-/// Runs a loader that must fail; returns its problems (empty, with a test failure, when it did not throw).
-std::vector<Problem> problems_of(const std::function<void()>& load) {
-  try {
-    load();
-  } catch (const Error& e) {
-    EXPECT_FALSE(e.problems().empty());
-    return e.problems();
-  }
-  ADD_FAILURE() << "expected a Error";
-  return {};
-}
+using test::problems_of;
 
 const Problem* find_key(const std::vector<Problem>& problems, const std::string& key) {
   for (const auto& p : problems) {

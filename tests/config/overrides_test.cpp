@@ -9,6 +9,7 @@
 
 #include "softankle/config/loader.hpp"
 #include "softankle/core/error.hpp"
+#include "support/problems.hpp"
 #include "softankle/experiment/simulate.hpp"
 
 namespace softankle::config {
@@ -16,15 +17,7 @@ namespace {
 
 std::string shipped(const std::string& name) { return std::string(SOFTANKLE_SOURCE_DIR) + "/config/" + name; }
 
-std::vector<Problem> problems_of(const std::function<void()>& load) {
-  try {
-    load();
-  } catch (const Error& e) {
-    return e.problems();
-  }
-  ADD_FAILURE() << "did not throw";
-  return {};
-}
+using test::problems_of;
 
 TEST(Overrides, SetAScalarAListAndAnElementOfAList) {
   const model::RobotParams plain = load_robot(shipped("robot.yaml"));

@@ -16,6 +16,7 @@
 #include "softankle/config/loader.hpp"
 #include "softankle/config/study.hpp"
 #include "softankle/core/error.hpp"
+#include "support/problems.hpp"
 #include "softankle/experiment/simulate.hpp"
 #include "support/temp_dir.hpp"
 
@@ -38,15 +39,7 @@ std::string read(const fs::path& p) {
   return s.str();
 }
 
-std::vector<Problem> problems_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.problems();
-  }
-  ADD_FAILURE() << "did not throw";
-  return {};
-}
+using test::problems_of;
 
 // 2 controllers x 2 k1 x 2 seeds = 8 short tasks (the step, 11 s).
 const char* kSmall =
