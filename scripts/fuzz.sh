@@ -23,7 +23,7 @@ while [ $# -gt 0 ]; do
 done
 if [ ${#harnesses[@]} -eq 0 ]; then
   harnesses=(frame_decoder robot_yaml truth_yaml subjects_yaml controller_yaml scenario_yaml trajectory_csv protocol_yaml
-             patient_json)
+             patient_json study_yaml overrides)
 fi
 bash scripts/install-deps.sh
 cmake --preset fuzz >/dev/null
@@ -42,7 +42,7 @@ run_one() {
   if [ -n "$runs" ]; then limit=(-runs="$runs"); fi
   local dict=()
   case "$h" in
-    *_yaml) dict=(-dict=fuzz/yaml.dict) ;;
+    *_yaml|overrides) dict=(-dict=fuzz/yaml.dict) ;;
     trajectory_csv) dict=(-dict=fuzz/csv.dict) ;;
   esac
   local rc=0
