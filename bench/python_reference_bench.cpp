@@ -29,7 +29,8 @@ std::vector<double> circle(std::size_t n) {
   return q;
 }
 
-// The loop of softankle.ik over 1e5 poses (src/python/module.cpp, ik): actuator state, Jacobian, feasibility.
+// softankle.ik's loop over 1e5 poses, model::inverse_kinematics_rows (lengths, actuator positions, contractions,
+// Jacobian, feasibility), called from C++.
 // Into output buffers reused from one iteration to the next (warm in memory), or, as softankle.ik does with the
 // numpy arrays it returns, into buffers allocated for each call (uninitialised, like numpy.empty: the first write
 // of each page faults it in).
@@ -39,31 +40,17 @@ void ik_poses(benchmark::State& st, bool fresh_output) {
   const std::vector<double> q = circle(kN);
   std::unique_ptr<double[]> l(new double[3 * kN]), a(new double[3 * kN]), c(new double[3 * kN]),
       j(new double[6 * kN]);
-  std::unique_ptr<char[]> f(new char[kN]);
+  std::unique_ptr<bool[]> f(new bool[kN]);
   for (auto _ : st) {
     if (fresh_output) {
       l.reset(new double[3 * kN]);
       a.reset(new double[3 * kN]);
       c.reset(new double[3 * kN]);
       j.reset(new double[6 * kN]);
-      f.reset(new char[kN]);
+      f.reset(new bool[kN]);
     }
-    for (std::size_t i = 0; i < kN; ++i) {
-      const Vec2 qi(q[2 * i], q[2 * i + 1]);
-      Vec3 len;
-      Mat32 J;
-      model::wire_lengths_and_jacobian(robot.geometry, qi, &len, &J);
-      const Vec3 x = model::actuator_from_lengths(robot.geometry, len);
-      const Vec3 kappa = model::contraction_from_lengths(robot.geometry, robot.muscle, len);
-      for (int k = 0; k < 3; ++k) {
-        l[3 * i + k] = len[k];
-        a[3 * i + k] = x[k] * 1e3;
-        c[3 * i + k] = kappa[k] * 100;
-        j[6 * i + 2 * k] = J(k, 0);
-        j[6 * i + 2 * k + 1] = J(k, 1);
-      }
-      f[i] = model::null_vector(J).minCoeff() > 0.0 ? 1 : 0;
-    }
+    model::inverse_kinematics_rows(robot.geometry, robot.muscle, q.data(), kN, l.get(), a.get(), c.get(), j.get(),
+                                   f.get());
     benchmark::DoNotOptimize(l.get());
     benchmark::DoNotOptimize(j.get());
     benchmark::DoNotOptimize(f.get());

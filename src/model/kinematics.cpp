@@ -161,6 +161,27 @@ Vec3 null_vector(const Mat32& J) {
   return n;
 }
 
+void inverse_kinematics_rows(const Geometry& g, const MuscleParams& m, const double* q, std::size_t n,
+                             double* length_m, double* actuator_mm, double* contraction_pct, double* jacobian,
+                             bool* feasible) noexcept {
+  for (std::size_t i = 0; i < n; ++i) {
+    const Vec2 qi(q[2 * i], q[2 * i + 1]);
+    Vec3 len;
+    Mat32 J;
+    wire_lengths_and_jacobian(g, qi, &len, &J);
+    const Vec3 x = actuator_from_lengths(g, len);
+    const Vec3 kappa = contraction_from_lengths(g, m, len);
+    for (int k = 0; k < 3; ++k) {
+      length_m[3 * i + k] = len[k];
+      actuator_mm[3 * i + k] = x[k] * 1e3;
+      contraction_pct[3 * i + k] = kappa[k] * 100;
+      jacobian[6 * i + 2 * k] = J(k, 0);
+      jacobian[6 * i + 2 * k + 1] = J(k, 1);
+    }
+    feasible[i] = null_vector(J).minCoeff() > 0.0;  // tension_feasible() of the same Jacobian
+  }
+}
+
 bool tension_feasible(const Geometry& g, const Vec2& q, double* margin) {
   const Vec3 n = null_vector(wire_jacobian(g, q));
   const double m = n.minCoeff();

@@ -319,23 +319,7 @@ py::dict ik(const model::RobotParams& robot, const Array& q) {
   bool* f = feasible.mutable_data();
   {
     py::gil_scoped_release release;
-    for (std::size_t i = 0; i < n; ++i) {
-      const Vec2 qi(in[2 * i], in[2 * i + 1]);
-      // One pass for the lengths and the Jacobian; the rest from them (as actuator_state, tension_feasible).
-      Vec3 len;
-      Mat32 J;
-      model::wire_lengths_and_jacobian(robot.geometry, qi, &len, &J);
-      const Vec3 x = model::actuator_from_lengths(robot.geometry, len);
-      const Vec3 kappa = model::contraction_from_lengths(robot.geometry, robot.muscle, len);
-      for (int k = 0; k < 3; ++k) {
-        l[3 * i + k] = len[k];
-        a[3 * i + k] = x[k] * 1e3;
-        c[3 * i + k] = kappa[k] * 100;
-        j[6 * i + 2 * k] = J(k, 0);
-        j[6 * i + 2 * k + 1] = J(k, 1);
-      }
-      f[i] = model::null_vector(J).minCoeff() > 0.0;
-    }
+    model::inverse_kinematics_rows(robot.geometry, robot.muscle, in, n, l, a, c, j, f);
   }
   py::dict d;
   d["wire_length_m"] = lengths;

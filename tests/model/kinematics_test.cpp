@@ -3,8 +3,10 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdint>
 #include <limits>
+#include <memory>
 #include <stdexcept>
 #include <vector>
 
@@ -196,4 +198,41 @@ TEST(Kinematics, DegenerateGeometryIsNotFeasible) {
   g.b_moving = {Vec3(0.07, 0.0, 0.0), Vec3(0.06, 0.03, 0.0), Vec3(0.06, -0.03, 0.0)};
   g.B_fixed = {Vec3(0.05, 0.0, 0.0), Vec3(0.05, 0.03, 0.0), Vec3(0.05, -0.03, 0.0)};
   EXPECT_FALSE(tension_feasible(g, Vec2::Zero()));
+}
+
+// Many poses at once: each row bit for bit what the one-pose calls give (actuator_state, wire_jacobian,
+// tension_feasible), infeasible poses included; nothing allocated.
+TEST(Kinematics, ManyPosesAreTheOnePoseCallsBitForBit) {
+  const Geometry g;
+  const MuscleParams m;
+  constexpr std::size_t kN = 400;
+  std::vector<double> q(2 * kN), l(3 * kN), a(3 * kN), c(3 * kN), j(6 * kN);
+  std::unique_ptr<bool[]> f(new bool[kN]);
+  for (std::size_t i = 0; i < kN; ++i) {  // a spiral out to 80 deg, past the tension-feasible region (~60 deg)
+    const double r = deg2rad(80.0) * static_cast<double>(i) / kN, t = 0.37 * static_cast<double>(i);
+    q[2 * i] = r * std::cos(t);
+    q[2 * i + 1] = r * std::sin(t);
+  }
+  {
+    test::AllocationScope scope;
+    inverse_kinematics_rows(g, m, q.data(), kN, l.data(), a.data(), c.data(), j.data(), f.get());
+    EXPECT_EQ(scope.count(), 0u);
+  }
+  std::size_t infeasible = 0;
+  for (std::size_t i = 0; i < kN; ++i) {
+    const Vec2 qi(q[2 * i], q[2 * i + 1]);
+    const ActuatorState s = actuator_state(g, m, qi);
+    const Mat32 J = wire_jacobian(g, qi);
+    for (int k = 0; k < 3; ++k) {
+      ASSERT_EQ(l[3 * i + k], s.wire_length_m[k]) << i;
+      ASSERT_EQ(a[3 * i + k], s.actuator_m[k] * 1e3) << i;
+      ASSERT_EQ(c[3 * i + k], s.contraction[k] * 100) << i;
+      ASSERT_EQ(j[6 * i + 2 * k], J(k, 0)) << i;
+      ASSERT_EQ(j[6 * i + 2 * k + 1], J(k, 1)) << i;
+    }
+    ASSERT_EQ(f[i], tension_feasible(g, qi)) << i;
+    infeasible += f[i] ? 0 : 1;
+  }
+  EXPECT_GT(infeasible, 0u);  // the spiral left the feasible region
+  EXPECT_LT(infeasible, kN);
 }

@@ -1,6 +1,7 @@
 #pragma once
 // Kinematics of the 2-DOF platform (docs/model.md sections 1-3): orientation, wire lengths (inverse kinematics),
 // the analytic wire Jacobian, forward kinematics from three actuator positions, and the tension-feasible workspace.
+#include <cstddef>
 #include <cstdint>
 #include <functional>
 #include <vector>
@@ -31,6 +32,15 @@ struct ActuatorState {
   Vec3 contraction;      ///< kappa_i = (L_n - L_i)/L_n [-]
 };
 ActuatorState actuator_state(const Geometry& g, const MuscleParams& m, const Vec2& q);
+/// Inverse kinematics of n poses at once, into arrays the caller owns (row-major; the units of `softankle ik --json`):
+/// for pose i = (q[2i], q[2i+1]) [rad], its wire lengths [m] (3 per pose), actuator positions [mm] (3), contractions
+/// [%] (3), wire Jacobian [m/rad] (3 x 2) and whether it is tension-feasible. One pass of
+/// wire_lengths_and_jacobian() per pose; the values are those of actuator_state(), wire_jacobian() and
+/// tension_feasible(), bit for bit. Allocation-free.
+void inverse_kinematics_rows(const Geometry& g, const MuscleParams& m, const double* q, std::size_t n,
+                             double* length_m, double* actuator_mm, double* contraction_pct, double* jacobian,
+                             bool* feasible) noexcept;
+
 /// Actuator positions x_i [m] from wire lengths.
 Vec3 actuator_from_lengths(const Geometry& g, const Vec3& lengths);
 /// Contractions kappa_i from wire lengths.
