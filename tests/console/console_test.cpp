@@ -34,6 +34,9 @@ struct Served {
     o.page_timeout_s = page_timeout_s;
     o.abandon_s = abandon_s;
     o.realtime_setup = false;
+    // Without a real-time priority, on a 2-core machine busy with other tests: the comm watchdog at its widest
+    // (20 ms), so that a scheduling stall does not stop a session the test watches (CI once saw 6 stale frames).
+    o.comm_timeout_ms = 20.0;
     console = std::make_unique<Console>(o);
     thread = std::thread([this] { console->serve(); });
   }
@@ -256,10 +259,9 @@ TEST(Console, ALostPagePausesTheSessionAnotherResumesItAndTheEstopAbortsIt) {
   Served s("127.0.0.1:0", 0.5);
   auto c = s.client();
   ASSERT_EQ(post(c, "/api/patients", patient("P001"))->status, 201);
-  std::atomic<bool> beating{true};
-  std::thread heart([&] {
+  std::jthread heart([&](const std::stop_token& stop) {  // joined however the test ends
     auto hc = s.client();
-    while (beating.load()) {
+    while (!stop.stop_requested()) {
       post(hc, "/api/heartbeat", json{{"client", "page-1"}});
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
     }
@@ -275,7 +277,7 @@ TEST(Console, ALostPagePausesTheSessionAnotherResumesItAndTheEstopAbortsIt) {
   std::this_thread::sleep_for(std::chrono::milliseconds(800));
   EXPECT_EQ(status(c)["robot_state"], "moving");
   // The page goes: paused, on its path, with the reason.
-  beating.store(false);
+  heart.request_stop();
   heart.join();
   const auto lost = std::chrono::steady_clock::now();
   ASSERT_TRUE(wait_for(c, 3, [](const json& j) { return j["robot_state"] == "paused"; })) << status(c).dump();
@@ -285,10 +287,9 @@ TEST(Console, ALostPagePausesTheSessionAnotherResumesItAndTheEstopAbortsIt) {
   // Another page resumes it and watches it from now on.
   ASSERT_EQ(post(c, "/api/heartbeat", json{{"client", "page-2"}})->status, 200);
   ASSERT_EQ(post(c, "/api/session/resume", json{{"client", "page-2"}})->status, 200);
-  std::atomic<bool> beating2{true};
-  std::thread heart2([&] {
+  std::jthread heart2([&](const std::stop_token& stop) {
     auto hc = s.client();
-    while (beating2.load()) {
+    while (!stop.stop_requested()) {
       post(hc, "/api/heartbeat", json{{"client", "page-2"}});
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
     }
@@ -301,7 +302,7 @@ TEST(Console, ALostPagePausesTheSessionAnotherResumesItAndTheEstopAbortsIt) {
   EXPECT_EQ(body(r)["supervisor"], "estop");
   ASSERT_TRUE(wait_for(c, 20, [](const json& j) { return j["session"].is_null() && !j["last"].is_null(); }))
       << status(c).dump();
-  beating2.store(false);
+  heart2.request_stop();
   heart2.join();
   const json last = status(c)["last"];
   EXPECT_EQ(last["status"], "aborted") << last.dump();
