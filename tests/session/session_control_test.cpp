@@ -3,6 +3,9 @@
 // running session driven by `session pause`, `resume`, `stop` and `estop`, which reach the process that runs it
 // (found in the database by its lock).
 #include <gtest/gtest.h>
+#include <signal.h>
+#include <cstdlib>
+#include <csignal>
 
 #include <chrono>
 #include <nlohmann/json.hpp>
@@ -77,20 +80,26 @@ TEST(SessionCli, ASessionKilledMidwayIsInterruptedWithItsLogReadable) {
   EXPECT_GT(cols[0].back(), 1.0);
 }
 // `softankle serve-sim ARGS` on a free port, for the lifetime of this object: its endpoint ("" when it did not say
-// one) from its first line; the destructor reads it to its end (it serves for its --duration-s) and closes it.
+// one) from its output. The destructor ends it with SIGINT (serve-sim's Ctrl-C: it prints its counters and exits),
+// then reads it to its end and closes it; --duration-s is only a bound in case the test dies, so that a slow machine
+// (a client that takes seconds from its hello to its first cycle) never finds the box gone in the middle of a run.
 struct ServeSim {
   FILE* pipe = nullptr;
+  long pid = 0;
   std::string endpoint, first;
   explicit ServeSim(const std::string& args) {
-    pipe = ::popen((kCli + " serve-sim --port 0 " + args).c_str(), "r");
+    pipe = ::popen(("echo $$; exec " + kCli + " serve-sim --port 0 " + args).c_str(), "r");
     char line[4096];
     if (pipe == nullptr || std::fgets(line, sizeof line, pipe) == nullptr) return;
+    pid = std::strtol(line, nullptr, 10);
+    if (std::fgets(line, sizeof line, pipe) == nullptr) return;
     first = line;
     const auto at = first.find("udp://127.0.0.1:");
     if (at != std::string::npos) endpoint = first.substr(at, first.find_first_of(" ;\n", at) - at);
   }
   ~ServeSim() {
     if (pipe == nullptr) return;
+    if (pid > 0) ::kill(static_cast<pid_t>(pid), SIGINT);
     char line[4096];
     while (std::fgets(line, sizeof line, pipe) != nullptr) {
     }
@@ -117,7 +126,7 @@ TEST(SessionCli, ASessionRunsAgainstServeSimOverUdp) {
   std::string endpoint;
   ShellResult r;
   {
-    ServeSim box("--duration-s 10");
+    ServeSim box("--duration-s 300");
     ASSERT_FALSE(box.endpoint.empty()) << box.first;
     endpoint = box.endpoint;
     r = run_shell(kCli + " session run " + protocol + " --patient U1 --backend " + endpoint +
@@ -143,7 +152,7 @@ TEST(SessionCli, ARomAssessmentRunsAgainstServeSimOverUdp) {
   ASSERT_EQ(run_shell(kCli + " patient add --code U2 --side right --mass-kg 70 --height-m 1.7" + data).code, 0);
   ShellResult r;
   {
-    ServeSim box("--duration-s 25 --scenario " + std::string(SOFTANKLE_SOURCE_DIR) + "/scenarios/sine-subject-1.yaml");
+    ServeSim box("--duration-s 300 --scenario " + std::string(SOFTANKLE_SOURCE_DIR) + "/scenarios/sine-subject-1.yaml");
     ASSERT_FALSE(box.endpoint.empty()) << box.first;
     r = run_shell(kCli + " assess rom --patient U2 --backend " + box.endpoint +
                   " --speed-deg-s 10 --comm-timeout-ms 20 --json" + data);
