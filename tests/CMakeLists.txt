@@ -33,7 +33,16 @@ include(GoogleTest)
 # cores once starved one session past its watchdog in CI (21 stale frames). They still run beside other tests.
 set(SOFTANKLE_REALTIME_TESTS
     "SessionCli.*OverUdp:SessionCli.ASessionKilledMidway*:SessionControl.*:UdpRealTime.*:ServeSimCommand.*:RunCommand.*")
-gtest_discover_tests(softankle_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "-${SOFTANKLE_REALTIME_TESTS}"
+# Under ThreadSanitizer the loop runs several times slower on the wall clock, without a real-time priority: the
+# console tests whose assertions need a session to keep its 1 kHz for seconds (no comm-watchdog stop) run in the
+# release and ASan passes only (the TSan pass once saw one aborted by the watchdog); the other console tests, which
+# exercise the same threads, stay in it.
+set(SOFTANKLE_TSAN_SLOW_TESTS "Console.ASessionWhosePageNeverComesBackIsStopped:Console.ALostPage*")
+set(unfiltered "-${SOFTANKLE_REALTIME_TESTS}")
+if(SOFTANKLE_TSAN)
+  set(unfiltered "-${SOFTANKLE_REALTIME_TESTS}:${SOFTANKLE_TSAN_SLOW_TESTS}")
+endif()
+gtest_discover_tests(softankle_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "${unfiltered}"
                      PROPERTIES TIMEOUT 600)
 gtest_discover_tests(softankle_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "${SOFTANKLE_REALTIME_TESTS}"
                      PROPERTIES TIMEOUT 600 RESOURCE_LOCK realtime)
