@@ -15,27 +15,34 @@ namespace {
 
 const std::string kCli = SOFTANKLE_CLI;
 
+// The shipped grid's first 4 of its 32 tasks (all 32 take 40 s under AddressSanitizer; the whole engine is in
+// study_test.cpp).
 TEST(StudyCommand, RunsTheShippedGridThenNothingOnARerun) {
   TempDir d;
   const std::string cmd = kCli + " study run " + std::string(SOFTANKLE_SOURCE_DIR) + "/studies/gains-grid.yaml --out " +
-                          d.str() + " --json --quiet";
+                          d.str() + " --range 0:4 --json --quiet";
   const ShellResult first = run_shell(cmd);
   ASSERT_EQ(first.code, 0) << first.out;
   const auto j = nlohmann::json::parse(first.out);
   EXPECT_EQ(j["tasks"], 32);
-  EXPECT_EQ(j["ran"], 32);
+  EXPECT_EQ(j["ran"], 4);
   EXPECT_EQ(j["failed"], 0);
   std::ifstream csv(d.path / "results.csv");
   std::string header, line;
   std::getline(csv, header);
   int rows = 0;
   while (std::getline(csv, line)) ++rows;
-  EXPECT_EQ(rows, 32);
+  EXPECT_EQ(rows, 4);
   EXPECT_EQ(header.rfind("task,scenario,controller,seed,controller.gains.k1,controller.gains.h,status,error,", 0), 0u)
       << header;
   const ShellResult again = run_shell(cmd);
   ASSERT_EQ(again.code, 0) << again.out;
   EXPECT_EQ(nlohmann::json::parse(again.out)["ran"], 0);
+  EXPECT_EQ(nlohmann::json::parse(again.out)["skipped"], 4);
+  const ShellResult bad = run_shell(kCli + " study run " + std::string(SOFTANKLE_SOURCE_DIR) +
+                                    "/studies/gains-grid.yaml --out " + d.str() + " --range 5:40 --quiet 2>&1");
+  EXPECT_EQ(bad.code, 2) << bad.out;
+  EXPECT_NE(bad.out.find("FIRST < LAST <= 32"), std::string::npos) << bad.out;
 }
 
 TEST(StudyCommand, AFailedTaskExitsOneABadFileTwo) {
