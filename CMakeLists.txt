@@ -39,6 +39,10 @@ pkg_check_modules(FFTW REQUIRED IMPORTED_TARGET fftw3>=3.3)
 find_package(SQLiteCpp 3 REQUIRED)
 # cpp-httplib (Debian: libcpp-httplib-dev) for the therapist's console (docs/console.md); a pkg-config file only.
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib>=0.11)
+# NLopt (Debian: libnlopt-cxx-dev) for `softankle tune` (docs/studies.md, "Tuning").
+find_package(NLopt REQUIRED)
+# Boost's header-only Random (Debian: libboost-dev) for a study's Sobol sample (boost/random/sobol.hpp).
+find_package(Boost 1.71 REQUIRED)
 
 add_library(softankle_warnings INTERFACE)
 target_compile_options(softankle_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
@@ -94,7 +98,8 @@ target_compile_definitions(softankle_core PUBLIC EIGEN_MPL2_ONLY)
 target_link_libraries(softankle_control PRIVATE fmt::fmt)
 target_link_libraries(softankle_runtime PRIVATE nlohmann_json::nlohmann_json fmt::fmt PkgConfig::SODIUM)
 target_link_libraries(softankle_config PRIVATE yaml-cpp fmt::fmt)
-target_link_libraries(softankle_experiment PRIVATE nlohmann_json::nlohmann_json fmt::fmt PkgConfig::FFTW SQLiteCpp)
+target_link_libraries(softankle_experiment PRIVATE nlohmann_json::nlohmann_json fmt::fmt PkgConfig::FFTW SQLiteCpp
+                                                   NLopt::nlopt Boost::headers)
 target_link_libraries(softankle_session PRIVATE SQLiteCpp nlohmann_json::nlohmann_json fmt::fmt)
 target_link_libraries(softankle_console PRIVATE PkgConfig::HTTPLIB nlohmann_json::nlohmann_json fmt::fmt)
 # The whole library: softankle::softankle.
@@ -144,7 +149,7 @@ list(TRANSFORM SOFTANKLE_LIBRARY_LAYERS PREPEND softankle_ OUTPUT_VARIABLE SOFTA
 install(TARGETS softankle ${SOFTANKLE_LAYER_TARGETS} EXPORT softankleTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(DIRECTORY include/softankle DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-install(DIRECTORY config scenarios protocols DESTINATION ${CMAKE_INSTALL_DATADIR}/softankle)
+install(DIRECTORY config scenarios protocols studies DESTINATION ${CMAKE_INSTALL_DATADIR}/softankle)
 # The console's pages, and uPlot from npm (scripts/install-deps.sh) beside them (docs/console.md).
 install(DIRECTORY web/ DESTINATION ${CMAKE_INSTALL_DATADIR}/softankle/web
         PATTERN node_modules EXCLUDE PATTERN "package*.json" EXCLUDE PATTERN ".gitignore" EXCLUDE)

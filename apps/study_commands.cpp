@@ -3,8 +3,10 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <filesystem>
 #include <cstdio>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -13,6 +15,8 @@
 #include "softankle/config/study.hpp"
 #include "softankle/core/error.hpp"
 #include "softankle/experiment/study.hpp"
+#include "softankle/experiment/robustness.hpp"
+#include "softankle/experiment/study_report.hpp"
 
 namespace softankle::apps {
 
@@ -170,6 +174,74 @@ void add_study_commands(CLI::App& app, Registry& reg) {
       fmt::print("  results: {}\n", out.results_csv);
     }
     return out.missing.empty() && out.failed == 0 ? 0 : 1;
+  });
+
+  auto* report = study->add_subcommand("report", "draw a study's metrics against its parameters and write a "
+                                                 "Markdown page (DIR/report/report.md)");
+  auto rdir = std::make_shared<std::string>();
+  auto ropt = std::make_shared<experiment::StudyReportOptions>();
+  auto rjson = std::make_shared<bool>(false);
+  report->add_option("dir", *rdir, "the study's --out folder")->required();
+  report->add_option("--out", ropt->out_dir, "the report's folder (default DIR/report)");
+  report->add_flag("--json", *rjson, "print the outcome as one JSON object");
+  reg.on(report, [=] {
+    const auto out = experiment::write_study_report(*rdir, *ropt);
+    if (*rjson) {
+      nlohmann::json j{{"page", out.page}, {"figures", out.figures}, {"warnings", out.warnings}, {"rows", out.rows}};
+      std::puts(j.dump(2).c_str());
+    } else {
+      fmt::print("study report: {} ({} figures, {} tasks with results)\n", out.page, out.figures.size(), out.rows);
+      for (const auto& w : out.warnings) fmt::print(stderr, "warning: {}\n", w);
+    }
+    return 0;
+  });
+
+  auto* rob = app.add_subcommand("robustness", "each controller over sampled true robots and patients x seeds "
+                                               "(a study preset, studies/robustness.yaml): Table 7's figures as "
+                                               "distributions, the supervisor's stops, the worst cases");
+  auto rfile = std::make_shared<std::string>((std::filesystem::path(config::default_study_dir()) / "robustness.yaml").string());
+  auto ro = std::make_shared<experiment::StudyOptions>();
+  ro->out_dir = "results/robustness";
+  auto rquiet = std::make_shared<bool>(false);
+  auto rbjson = std::make_shared<bool>(false);
+  rob->add_option("--study", *rfile, "the study file (default: the shipped studies/robustness.yaml)")
+      ->check(CLI::ExistingFile);
+  rob->add_option("--out", ro->out_dir, "output folder (default results/robustness); a rerun goes on where it stopped");
+  rob->add_option("--jobs", ro->jobs, "worker threads (default: the available cores)")->check(CLI::Range(0u, 256u));
+  rob->add_flag("--overwrite", ro->overwrite, "replace the results of another study in --out");
+  rob->add_flag("--quiet", *rquiet, "no progress on stderr");
+  rob->add_flag("--json", *rbjson, "print robustness.json's content");
+  reg.on(rob, [=] {
+    const config::StudySpec spec = config::load_study(*rfile);
+    const auto ran = experiment::run_study(spec, *ro, study_progress(*rquiet));
+    const experiment::StudyTable table = experiment::read_study_table(ro->out_dir);
+    const experiment::RobustnessResult r = experiment::robustness_of(table);
+    const experiment::RobustnessFiles files = experiment::write_robustness(r, ro->out_dir);
+    const auto rep = experiment::write_study_report(ro->out_dir, {});
+    if (*rbjson) {
+      std::FILE* f = std::fopen(files.json.c_str(), "r");
+      std::string text;
+      if (f != nullptr) {
+        char buf[4096];
+        std::size_t n = 0;
+        while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) text.append(buf, n);
+        std::fclose(f);
+      }
+      std::fputs(text.c_str(), stdout);
+    } else {
+      fmt::print("robustness: {} runs ({} run now, {} already done, {} failed), {:.1f} s\n", ran.tasks, ran.ran,
+                 ran.skipped, ran.failed, ran.wall_s);
+      for (const auto& c : r.controllers) {
+        const auto& rmsd = c.figures[5].distribution;
+        fmt::print("  {:<8} with subjects RMSD {:.3g} deg [{:.3g}, {:.3g}], worst {:.3g}; {} of {} runs stopped by "
+                   "the supervisor\n",
+                   c.controller, rmsd.median, rmsd.p05, rmsd.p95, rmsd.max, c.stopped, c.runs);
+      }
+      fmt::print("  page: {}\n  figures: {}\n  table: {}\n", files.page, rep.page, ran.results_csv);
+    }
+    for (const auto& w : files.warnings) fmt::print(stderr, "warning: {}\n", w);
+    for (const auto& w : rep.warnings) fmt::print(stderr, "warning: {}\n", w);
+    return ran.failed > 0 ? 1 : 0;
   });
 }
 

@@ -22,6 +22,8 @@ std::size_t StudySpec::task_count() const noexcept {
 
 std::string default_scenario_dir() { return (fs::path(default_config_dir()).parent_path() / "scenarios").string(); }
 
+std::string default_study_dir() { return (fs::path(default_config_dir()).parent_path() / "studies").string(); }
+
 namespace {
 
 constexpr int kMaxTasks = 10000000;
@@ -127,7 +129,7 @@ StudySpec load_study(const std::string& path) {
     }
   }
   if (r.has(root, "sample")) {
-    s.sample_method = r.choice(root, "sample.method", {"random", "latin-hypercube"});
+    s.sample_method = r.choice(root, "sample.method", {"random", "latin-hypercube", "sobol"});
     s.sample_count = r.integer(root, "sample.count", 1, 1000000);
     s.sample_seed = static_cast<std::uint64_t>(r.integer_or(root, "sample.seed", 0, 2147483647, 1));
     for (const Node& n : r.list(root, "sample.parameters", 1, 50)) {

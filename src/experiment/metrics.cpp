@@ -59,7 +59,16 @@ TrackingAccumulator::TrackingAccumulator(double from_s, double to_s) noexcept : 
 void TrackingAccumulator::add(const runtime::LogRecord& r) noexcept {
   if (!in_window(r.t_s, from_s_, to_s_) || !runtime::controlled(r)) return;
   for (std::size_t i = 0; i < 3; ++i) err_[i].add((r.x[i] - r.x_d[i]) * 1e3);
-  for (std::size_t j = 0; j < 2; ++j) err_[3 + j].add(rad2deg(r.q[j] - r.q_d[j]));
+  for (std::size_t j = 0; j < 2; ++j) {
+    err_[3 + j].add(rad2deg(r.q[j] - r.q_d[j]));
+    const double qd = rad2deg(r.q_d[j]);
+    if (err_[3 + j].n == 1) {
+      qd_lo_[j] = qd_hi_[j] = qd;
+    } else {
+      qd_lo_[j] = std::min(qd_lo_[j], qd);
+      qd_hi_[j] = std::max(qd_hi_[j], qd);
+    }
+  }
 }
 
 TrackingMetrics TrackingAccumulator::metrics() const noexcept {
@@ -78,6 +87,7 @@ TrackingMetrics TrackingAccumulator::metrics() const noexcept {
     m.angle_me_deg[j] = s.me;
     m.angle_ae_deg[j] = s.ae;
     m.angle_rmsd_deg[j] = s.rmsd;
+    m.desired_range_deg[j] = qd_hi_[j] - qd_lo_[j];
   }
   return m;
 }
@@ -95,21 +105,7 @@ double peak_to_peak(std::span<const double> x) {
 }
 
 std::array<double, 2> desired_range_deg(std::span<const runtime::LogRecord> rows, double from_s, double to_s) {
-  std::array<double, 2> lo{std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()};
-  std::array<double, 2> hi{-lo[0], -lo[1]};
-  bool any = false;
-  for (const auto& r : rows) {
-    if (!in_window(r.t_s, from_s, to_s) || !runtime::controlled(r)) continue;
-    any = true;
-    for (int j = 0; j < 2; ++j) {
-      const double v = rad2deg(r.q_d[static_cast<std::size_t>(j)]);
-      const auto k = static_cast<std::size_t>(j);
-      lo[k] = std::min(lo[k], v);
-      hi[k] = std::max(hi[k], v);
-    }
-  }
-  if (!any) return {0.0, 0.0};
-  return {hi[0] - lo[0], hi[1] - lo[1]};
+  return tracking_metrics(rows, from_s, to_s).desired_range_deg;
 }
 
 PercentMetrics percent_metrics(std::span<const TrackingMetrics> runs, std::span<const std::array<double, 2>> range_deg) {

@@ -2,10 +2,13 @@
 
 #include <SQLiteCpp/SQLiteCpp.h>
 #include <sys/wait.h>
+#include <boost/random/sobol.hpp>
 #include <fmt/format.h>
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <limits>
 #include <cstdio>
 #include <filesystem>
 #include <map>
@@ -51,6 +54,21 @@ std::vector<std::vector<std::string>> draw_samples(const config::StudySpec& spec
     for (std::size_t j = 0; j < n; ++j) {
       for (std::size_t p = 0; p < k; ++p) u[j][p] = rng.uniform();
     }
+  } else if (spec.sample_method == "sobol") {
+    // Sobol's low-discrepancy sequence (Boost.Random, Joe and Kuo's direction numbers) from its point number `seed`:
+    // seed 0 starts at the origin, the default 1 skips it. Boost's generator begins after the origin (its point 0 is
+    // the sequence's point 1); point j's coordinates are its next k numbers.
+    boost::random::sobol gen(k);
+    const double scale = 1.0 / (static_cast<double>(gen.max()) + 1.0);
+    std::size_t j = 0;
+    if (spec.sample_seed == 0) {
+      j = 1;  // u[0] is the origin (zeros)
+    } else {
+      gen.seed(spec.sample_seed - 1);
+    }
+    for (; j < n; ++j) {
+      for (std::size_t p = 0; p < k; ++p) u[j][p] = static_cast<double>(gen()) * scale;
+    }
   } else {  // latin-hypercube: per parameter, one sample in each of n strata, the strata shuffled
     for (std::size_t p = 0; p < k; ++p) {
       std::vector<std::size_t> perm(n);
@@ -71,18 +89,28 @@ std::vector<std::vector<std::string>> draw_samples(const config::StudySpec& spec
   return out;
 }
 
-/// A task's metric columns: name -> value ("angle_rmsd_deg[1]", "samples").
+/// A task's metric columns: name -> value ("angle_rmsd_deg[1]", "samples"); a percentage of a zero range is NaN
+/// (left empty in the table).
 std::vector<std::pair<std::string, double>> metric_columns(const TrackingMetrics& m) {
   std::vector<std::pair<std::string, double>> c;
   const auto put = [&](const char* name, const auto& a) {
     for (std::size_t i = 0; i < a.size(); ++i) c.emplace_back(fmt::format("{}[{}]", name, i), a[i]);
   };
+  std::array<double, 2> me_pct{}, ae_pct{};
+  for (std::size_t j = 0; j < 2; ++j) {
+    const double range = m.desired_range_deg[j];
+    me_pct[j] = range > 0.0 ? 100.0 * m.angle_me_deg[j] / range : std::numeric_limits<double>::quiet_NaN();
+    ae_pct[j] = range > 0.0 ? 100.0 * m.angle_ae_deg[j] / range : std::numeric_limits<double>::quiet_NaN();
+  }
   put("actuator_me_mm", m.actuator_me_mm);
   put("actuator_ae_mm", m.actuator_ae_mm);
   put("actuator_rmsd_mm", m.actuator_rmsd_mm);
   put("angle_me_deg", m.angle_me_deg);
   put("angle_ae_deg", m.angle_ae_deg);
   put("angle_rmsd_deg", m.angle_rmsd_deg);
+  put("angle_me_pct", me_pct);
+  put("angle_ae_pct", ae_pct);
+  put("desired_range_deg", m.desired_range_deg);
   c.emplace_back("samples", static_cast<double>(m.samples));
   return c;
 }
@@ -198,8 +226,10 @@ TableCounts write_study_table(const config::StudySpec& spec, const std::vector<S
 }  // namespace
 
 const std::vector<std::string>& study_metric_names() {
-  static const std::vector<std::string> kNames{"actuator_me_mm", "actuator_ae_mm", "actuator_rmsd_mm", "angle_me_deg",
-                                               "angle_ae_deg",   "angle_rmsd_deg", "samples"};
+  static const std::vector<std::string> kNames{"actuator_me_mm", "actuator_ae_mm", "actuator_rmsd_mm",
+                                               "angle_me_deg",   "angle_ae_deg",   "angle_rmsd_deg",
+                                               "angle_me_pct",   "angle_ae_pct",   "desired_range_deg",
+                                               "samples"};
   return kNames;
 }
 
@@ -238,13 +268,45 @@ std::vector<StudyTask> expand_study(const config::StudySpec& spec) {
   return tasks;
 }
 
+StudyTaskResult run_study_task(const StudyTask& t) {
+  const auto start = std::chrono::steady_clock::now();
+  SimulateRequest req;
+  req.scenario_path = t.scenario;
+  req.controller = t.controller;
+  req.has_seed_override = true;
+  req.seed_override = t.seed;
+  req.keep_records = false;
+  req.overrides = t.overrides;
+  StudyTaskResult out;
+  try {
+    const SimulateOutcome r = simulate(req, config::default_controller_maker(t.overrides));
+    out.completed = r.completed();
+    out.supervisor_state = r.supervisor.state;
+    out.supervisor_rule = r.supervisor.rule;
+    out.metrics = metric_columns(r.metrics);
+  } catch (const std::exception& e) {
+    out.status = "failed";
+    out.error = e.what();
+  }
+  out.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return out;
+}
+
+double StudyTaskResult::metric(const std::string& name) const noexcept {
+  for (const auto& [n, v] : metrics) {
+    if (n == name) return v;
+  }
+  return std::numeric_limits<double>::quiet_NaN();
+}
+
 StudyOutcome run_study(const config::StudySpec& spec, const StudyOptions& options, const StudyProgress& progress) {
   const auto t0 = std::chrono::steady_clock::now();
   for (const auto& m : spec.metrics) {
     const auto& names = study_metric_names();
     if (std::find(names.begin(), names.end(), m) == names.end()) {
-      throw Error(Problem{spec.file, "metrics", m, "one of actuator_me_mm, actuator_ae_mm, actuator_rmsd_mm, "
-                                                   "angle_me_deg, angle_ae_deg, angle_rmsd_deg, samples"});
+      std::string all;
+      for (const auto& n : names) all += (all.empty() ? "" : ", ") + n;
+      throw Error(Problem{spec.file, "metrics", m, "one of " + all});
     }
   }
   const std::vector<StudyTask> tasks = expand_study(spec);
@@ -276,47 +338,30 @@ StudyOutcome run_study(const config::StudySpec& spec, const StudyOptions& option
   std::string write_error;
   parallel_for(pending.size(), options.jobs, [&](std::size_t k) {
     const StudyTask& t = tasks[pending[k]];
-    const auto start = std::chrono::steady_clock::now();
-    SimulateRequest req;
-    req.scenario_path = t.scenario;
-    req.controller = t.controller;
-    req.has_seed_override = true;
-    req.seed_override = t.seed;
-    req.keep_records = false;
-    req.overrides = t.overrides;
-    std::string status = "done", error, state, rule;
-    bool completed = false;
+    const StudyTaskResult r = run_study_task(t);
     nlohmann::json metrics = nlohmann::json::object();
-    try {
-      const SimulateOutcome r = simulate(req, config::default_controller_maker(t.overrides));
-      completed = r.completed();
-      state = r.supervisor.state;
-      rule = r.supervisor.rule;
-      for (const auto& [name, v] : metric_columns(r.metrics)) metrics[name] = v;
-    } catch (const std::exception& e) {
-      status = "failed";
-      error = e.what();
+    for (const auto& [name, v] : r.metrics) {
+      if (std::isfinite(v)) metrics[name] = v;
     }
-    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     std::lock_guard<std::mutex> lock(mu);
     try {
       SQLite::Statement ins(*db, "INSERT OR REPLACE INTO task (task, status, error, completed, supervisor_state, "
                                  "supervisor_rule, metrics, wall_s) VALUES (?, ?, ?, ?, ?, ?, ?, ?)");
       ins.bind(1, static_cast<std::int64_t>(t.index));
-      ins.bind(2, status);
-      ins.bind(3, error);
-      ins.bind(4, completed ? 1 : 0);
-      ins.bind(5, state);
-      ins.bind(6, rule);
+      ins.bind(2, r.status);
+      ins.bind(3, r.error);
+      ins.bind(4, r.completed ? 1 : 0);
+      ins.bind(5, r.supervisor_state);
+      ins.bind(6, r.supervisor_rule);
       ins.bind(7, metrics.dump());
-      ins.bind(8, wall);
+      ins.bind(8, r.wall_s);
       ins.exec();
     } catch (const SQLite::Exception& e) {
       if (write_error.empty()) write_error = e.what();
     }
     ++finished;
     ++out.ran;
-    if (status == "failed") ++failed_now;
+    if (r.status == "failed") ++failed_now;
     if (progress) progress(finished, last - first, failed_now);
   });
   if (!write_error.empty()) {

@@ -62,5 +62,38 @@ TEST(StudyCommand, AFailedTaskExitsOneABadFileTwo) {
   EXPECT_FALSE(std::filesystem::exists(d.path / "bad"));
 }
 
+// `study report DIR` after the shipped grid's first tasks, and `robustness` end to end on a small preset: its page,
+// its JSON (one controller, its cases), its figures.
+TEST(StudyCommand, ReportAndRobustnessRunEndToEnd) {
+  TempDir d;
+  const ShellResult run = run_shell(kCli + " study run " + std::string(SOFTANKLE_SOURCE_DIR) +
+                                    "/studies/gains-grid.yaml --out " + d.str() + "/grid --range 0:4 --quiet");
+  ASSERT_EQ(run.code, 0) << run.out;
+  const ShellResult rep = run_shell(kCli + " study report " + d.str() + "/grid --json");
+  ASSERT_EQ(rep.code, 0) << rep.out;
+  const auto j = nlohmann::json::parse(rep.out);
+  EXPECT_EQ(j["rows"], 4);
+  EXPECT_EQ(j["figures"].size(), 14u);  // 7 metric columns x 2 parameters
+  EXPECT_TRUE(std::filesystem::is_regular_file(d.path / "grid" / "report" / "report.md"));
+  const ShellResult none = run_shell(kCli + " study report " + d.str() + "/nothing 2>&1");
+  EXPECT_EQ(none.code, 2) << none.out;
+
+  std::ofstream(d.path / "r.yaml") << "name: r\nscenarios: [sine-no-subject, sine-subject-3]\ncontrollers: [bs-smc]\n"
+                                      "grid:\n  - key: scenario.duration_s\n    values: [8]\n"
+                                      "sample:\n  method: sobol\n  count: 2\n  parameters:\n"
+                                      "    - {key: truth.muscle_force_scale, from: 0.8, to: 1.0}\nseeds: [1]\n";
+  const ShellResult rob = run_shell(kCli + " robustness --study " + (d.path / "r.yaml").string() + " --out " +
+                                    d.str() + "/rob --quiet --json");
+  ASSERT_EQ(rob.code, 0) << rob.out;
+  const auto r = nlohmann::json::parse(rob.out);
+  EXPECT_EQ(r["tasks"], 4);
+  EXPECT_EQ(r["controllers"]["bs-smc"]["cases"], 2);
+  EXPECT_EQ(r["controllers"]["bs-smc"]["runs"], 4);
+  EXPECT_TRUE(r["controllers"]["bs-smc"]["figures"]["with_subject_me_pct"]["median"].is_number());
+  EXPECT_TRUE(std::filesystem::is_regular_file(d.path / "rob" / "robustness.md"));
+  EXPECT_TRUE(std::filesystem::is_regular_file(d.path / "rob" / "figures" / "robustness.png"));
+  EXPECT_TRUE(std::filesystem::is_regular_file(d.path / "rob" / "report" / "report.md"));
+}
+
 }  // namespace
 }  // namespace softankle::test

@@ -54,7 +54,7 @@ TEST(StudyFile, EveryProblemIsNamed) {
                              "name: bad\nscenarios: [no-such-scenario]\ncontrollers: [bs-smc, lqr]\n"
                              "grid:\n  - key: trut.mass_scale\n    values: [1]\n  - key: truth.mass_scale\n"
                              "    range: {from: 1, to: 2, count: 1}\nseeds: []\n"
-                             "sample:\n  method: sobol\n  count: 4\n  parameters:\n"
+                             "sample:\n  method: halton\n  count: 4\n  parameters:\n"
                              "    - {key: truth.muscle_spread, from: 0.2, to: 0.1}\n"));
   });
   std::set<std::string> keys;

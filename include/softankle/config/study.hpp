@@ -30,7 +30,7 @@ struct StudySpec {
   std::vector<std::string> controllers;
   std::vector<std::uint64_t> seeds;
   std::vector<StudyAxis> grid;             ///< every combination, the first axis outermost
-  std::string sample_method = "none";      ///< "none", "random", "latin-hypercube"
+  std::string sample_method = "none";      ///< "none", "random", "latin-hypercube", "sobol"
   int sample_count = 0;
   std::uint64_t sample_seed = 1;
   std::vector<StudySampled> sampled;
@@ -47,5 +47,8 @@ StudySpec load_study(const std::string& path);
 
 /// scenarios/ beside the shipped configuration (default_config_dir()/../scenarios).
 std::string default_scenario_dir();
+
+/// studies/ beside the shipped configuration: the shipped study files (robustness.yaml, gains-grid.yaml, ...).
+std::string default_study_dir();
 
 }  // namespace softankle::config

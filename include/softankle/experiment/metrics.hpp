@@ -34,6 +34,9 @@ struct ErrorAccumulator {
 struct TrackingMetrics {
   std::array<double, 3> actuator_me_mm{}, actuator_ae_mm{}, actuator_rmsd_mm{};
   std::array<double, 2> angle_me_deg{}, angle_ae_deg{}, angle_rmsd_deg{};
+  /// Peak-to-peak range of the desired angles over the same rows [deg] (as desired_range_deg()); Table 7 divides ME
+  /// and AE by it.
+  std::array<double, 2> desired_range_deg{};
   double from_s = 0.0, to_s = 0.0;
   std::size_t samples = 0;
 };
@@ -52,6 +55,7 @@ class TrackingAccumulator {
  private:
   double from_s_, to_s_;
   std::array<ErrorAccumulator, 5> err_{};  // x1..x3 [mm], theta, phi [deg]
+  std::array<double, 2> qd_lo_{}, qd_hi_{};  // desired angles' extremes [deg]
 };
 
 /// A record sink that computes a run's tracking metrics on the fly and keeps no rows (a study's task).

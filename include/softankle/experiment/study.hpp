@@ -33,8 +33,27 @@ std::vector<StudyTask> expand_study(const config::StudySpec& spec);
 /// The override keys of the study's tasks (grid, then sampled), the table's parameter columns.
 std::vector<std::string> study_parameter_keys(const config::StudySpec& spec);
 
-/// The metrics a task can keep: every metric of a run's summary (its "metrics" object), the arrays per axis.
+/// The metrics a task can keep: every metric of a run's summary (its "metrics" object), the arrays per axis, and
+/// Table 7's percentages (ME and AE of each angle in % of its desired peak-to-peak range, `desired_range_deg`).
 const std::vector<std::string>& study_metric_names();
+
+/// What one task gave.
+struct StudyTaskResult {
+  std::string status = "done";   ///< "done" or "failed"
+  std::string error;             ///< a failed task's message
+  bool completed = false;        ///< the run ended without the supervisor stopping it
+  std::string supervisor_state, supervisor_rule;
+  /// Every metric column ("angle_rmsd_deg[0]", ..., "samples"); a percentage of a zero range is NaN.
+  std::vector<std::pair<std::string, double>> metrics;
+  double wall_s = 0.0;
+  /// The metric `name` ("angle_rmsd_deg[1]"); NaN when absent.
+  double metric(const std::string& name) const noexcept;
+};
+
+/// Runs one task: `simulate` of its scenario, controller, seed and overrides with no per-cycle log, through the one
+/// loop and its supervisor. Never throws: a task that cannot run is "failed" with the message. Deterministic: the
+/// same task gives the same metrics bit for bit.
+StudyTaskResult run_study_task(const StudyTask& task);
 
 struct StudyOptions {
   std::string out_dir;
