@@ -39,6 +39,7 @@ void add_faults_command(CLI::App& app, Registry& reg);       ///< faults (the fa
 void add_serve_sim_command(CLI::App& app, Registry& reg);    ///< serve-sim (the simulated robot over UDP)
 void add_session_commands(CLI::App& app, Registry& reg);    ///< patient add/list/show/edit, session run
 void add_console_command(CLI::App& app, Registry& reg);     ///< console (the therapist's console)
-void add_study_commands(CLI::App& app, Registry& reg);      ///< study run
+void add_study_commands(CLI::App& app, Registry& reg);      ///< study run/collect/report, robustness
+void add_tune_commands(CLI::App& app, Registry& reg);       ///< tune
 
 }  // namespace softankle::apps
