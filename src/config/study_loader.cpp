@@ -15,7 +15,9 @@ namespace fs = std::filesystem;
 
 std::size_t StudySpec::task_count() const noexcept {
   std::size_t n = scenarios.size() * controllers.size() * seeds.size();
-  for (const auto& a : grid) n *= a.values.size();
+  for (const auto& a : grid) {
+    if (!a.linked) n *= a.values.size();
+  }
   if (sample_method != "none") n *= static_cast<std::size_t>(sample_count);
   return n;
 }
@@ -108,6 +110,29 @@ StudySpec load_study(const std::string& path) {
   }
   if (r.has(root, "grid")) {
     for (const Node& n : r.list(root, "grid", 1, 20)) {
+      if (r.has(n, "keys")) {  // keys that vary together: values[i] is a list of one value per key
+        const std::vector<Node> keys = r.list(n, "keys", 2, 10);
+        std::vector<StudyAxis> linked(keys.size());
+        for (std::size_t k = 0; k < keys.size(); ++k) {
+          linked[k].key = r.text(keys[k], "");
+          linked[k].linked = k > 0;
+          if (!linked[k].key.empty() && !known_document(linked[k].key)) {
+            r.problem(keys[k], "", "an override key <document>.<path>, the document one of scenario, robot, truth, "
+                                   "subjects, controller (e.g. truth.mass_scale)");
+          }
+          for (const auto& b : s.grid) {
+            if (b.key == linked[k].key) r.problem(keys[k], "", "a key not already on the grid");
+          }
+        }
+        for (const Node& v : r.list(n, "values", 1, 10000)) {
+          const std::vector<Node> one = r.list(v, "", keys.size(), keys.size());
+          for (std::size_t k = 0; k < one.size() && k < linked.size(); ++k) {
+            linked[k].values.push_back(r.yaml_text(one[k], ""));
+          }
+        }
+        for (auto& a : linked) s.grid.push_back(std::move(a));
+        continue;
+      }
       StudyAxis a;
       a.key = override_key(r, n);
       if (r.has(n, "values")) {

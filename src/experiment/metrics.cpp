@@ -56,6 +56,12 @@ ErrorStats ErrorAccumulator::stats() const noexcept {
 
 TrackingAccumulator::TrackingAccumulator(double from_s, double to_s) noexcept : from_s_(from_s), to_s_(to_s) {}
 
+TrackingAccumulator::TrackingAccumulator(double from_s, double to_s, double sine_frequency_hz,
+                                         double sine_origin_s) noexcept
+    : from_s_(from_s), to_s_(to_s), fit_(sine_frequency_hz > 0.0), origin_s_(sine_origin_s) {
+  sine_.w = 2.0 * kPi * sine_frequency_hz;
+}
+
 void TrackingAccumulator::add(const runtime::LogRecord& r) noexcept {
   if (!in_window(r.t_s, from_s_, to_s_) || !runtime::controlled(r)) return;
   for (std::size_t i = 0; i < 3; ++i) err_[i].add((r.x[i] - r.x_d[i]) * 1e3);
@@ -69,6 +75,7 @@ void TrackingAccumulator::add(const runtime::LogRecord& r) noexcept {
       qd_hi_[j] = std::max(qd_hi_[j], qd);
     }
   }
+  if (fit_) sine_.add(r.t_s - origin_s_, {r.q_d[0], r.q_d[1], r.q[0], r.q[1]});
 }
 
 TrackingMetrics TrackingAccumulator::metrics() const noexcept {
@@ -88,6 +95,18 @@ TrackingMetrics TrackingAccumulator::metrics() const noexcept {
     m.angle_ae_deg[j] = s.ae;
     m.angle_rmsd_deg[j] = s.rmsd;
     m.desired_range_deg[j] = qd_hi_[j] - qd_lo_[j];
+  }
+  if (fit_ && sine_.s11 >= 3.0) {
+    for (std::size_t j = 0; j < 2; ++j) {
+      const auto& f = sine_;
+      const SineFit fd = solve_sine_fit(f.s11, f.s1s, f.s1c, f.sss, f.ssc, f.scc, f.b1[j], f.bs[j], f.bc[j]);
+      const SineFit fq = solve_sine_fit(f.s11, f.s1s, f.s1c, f.sss, f.ssc, f.scc, f.b1[2 + j], f.bs[2 + j], f.bc[2 + j]);
+      m.amplitude_ratio[j] = fd.amplitude > 0.0 ? fq.amplitude / fd.amplitude : 0.0;
+      double lag = rad2deg(fd.phase_rad - fq.phase_rad);
+      while (lag > 180.0) lag -= 360.0;
+      while (lag <= -180.0) lag += 360.0;
+      m.phase_lag_deg[j] = lag;
+    }
   }
   return m;
 }
@@ -311,25 +330,11 @@ ChatteringIndex chattering_index(std::span<const runtime::LogRecord> rows, doubl
   return c;
 }
 
-SineFit fit_sine(std::span<const double> t, std::span<const double> y, double frequency_hz) {
+SineFit solve_sine_fit(double s11, double s1s, double s1c, double sss, double ssc, double scc, double b1, double bs,
+                       double bc) {
   SineFit f;
-  const std::size_t n = std::min(t.size(), y.size());
-  if (n < 3) return f;
-  // Normal equations of [1, sin, cos] (3 x 3), solved by Cramer's rule on the symmetric matrix.
-  double s11 = 0, s1s = 0, s1c = 0, sss = 0, ssc = 0, scc = 0, b1 = 0, bs = 0, bc = 0;
-  const double w = 2.0 * kPi * frequency_hz;
-  for (std::size_t k = 0; k < n; ++k) {
-    const double sn = std::sin(w * t[k]), cs = std::cos(w * t[k]);
-    s11 += 1.0;
-    s1s += sn;
-    s1c += cs;
-    sss += sn * sn;
-    ssc += sn * cs;
-    scc += cs * cs;
-    b1 += y[k];
-    bs += y[k] * sn;
-    bc += y[k] * cs;
-  }
+  if (s11 < 3.0) return f;
+  // Normal equations of [1, sin, cos] (3 x 3), solved by an LDL^T of the symmetric matrix.
   const Eigen::Matrix3d A{{s11, s1s, s1c}, {s1s, sss, ssc}, {s1c, ssc, scc}};
   const Eigen::Vector3d b{b1, bs, bc};
   const Eigen::Vector3d x = A.ldlt().solve(b);
@@ -338,6 +343,15 @@ SineFit fit_sine(std::span<const double> t, std::span<const double> y, double fr
   f.amplitude = std::hypot(x[1], x[2]);
   f.phase_rad = std::atan2(x[2], x[1]);
   return f;
+}
+
+SineFit fit_sine(std::span<const double> t, std::span<const double> y, double frequency_hz) {
+  const std::size_t n = std::min(t.size(), y.size());
+  SineFitSums<1> sums;
+  sums.w = 2.0 * kPi * frequency_hz;
+  for (std::size_t k = 0; k < n; ++k) sums.add(t[k], {y[k]});
+  return solve_sine_fit(sums.s11, sums.s1s, sums.s1c, sums.sss, sums.ssc, sums.scc, sums.b1[0], sums.bs[0],
+                        sums.bc[0]);
 }
 
 double correlation(std::span<const double> x, std::span<const double> y) {

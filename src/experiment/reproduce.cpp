@@ -1,4 +1,5 @@
 #include "softankle/experiment/reproduce.hpp"
+#include "softankle/experiment/study.hpp"
 
 #include <algorithm>
 #include <atomic>
@@ -258,44 +259,38 @@ double job_duration(const RunJob& j, const Protocol& p) {
 }
 
 
-SweepPoint sweep_point(const std::string& controller, double f, const sim::Scenario& sine, const Protocol& protocol,
+/// One point of the sweep: a study task (study.hpp) of the sine's file at frequency f, its number of periods kept
+/// (the duration approach + periods / f), with the sine's seed.
+SweepPoint sweep_point(const std::string& controller, double f, const sim::Scenario& sine,
                        const runtime::ControllerMaker& maker) {
   SweepPoint pt;
   pt.controller = controller;
   pt.frequency_hz = f;
-  Protocol p = protocol;
-  p.frequency_hz = f;
-  try {
-    sim::Scenario sc = sine;
-    ProtocolOverrides at_f;
-    at_f.frequency_hz = f;
-    apply_overrides(at_f, &sc);
-    SimulateRequest req;
-    req.controller = controller;
-    const SimulateOutcome out = simulate(sc, req, maker);
-    const std::span<const runtime::LogRecord> rows = out.active_rows();
-    const double from_s = p.approach_s, to_s = sine_duration_s(p);
-    pt.tracking = tracking_metrics(rows, from_s, to_s);
-    const std::array<double, 2> range = desired_range_deg(rows, from_s, to_s);
-    pt.percent = percent_metrics(std::span<const TrackingMetrics>(&pt.tracking, 1), std::span(&range, 1));
-    const auto t = column(rows, from_s, to_s, [&](const runtime::LogRecord& r) { return r.t_s - p.approach_s; });
-    for (int j = 0; j < 2; ++j) {
-      const auto u = static_cast<std::size_t>(j);
-      const auto qd = column(rows, from_s, to_s, [u](const runtime::LogRecord& r) { return r.q_d[u]; });
-      const auto q = column(rows, from_s, to_s, [u](const runtime::LogRecord& r) { return r.q[u]; });
-      const SineFit fd = fit_sine(t, qd, f), fq = fit_sine(t, q, f);
-      pt.amplitude_ratio[u] = fd.amplitude > 0.0 ? fq.amplitude / fd.amplitude : 0.0;
-      double lag = rad2deg(fd.phase_rad - fq.phase_rad);
-      while (lag > 180.0) lag -= 360.0;
-      while (lag <= -180.0) lag += 360.0;
-      pt.phase_lag_deg[u] = lag;
-    }
-    pt.ok = out.completed();
-    if (!pt.ok) pt.error = "the supervisor stopped the run: " + out.supervisor.text;
-  } catch (const std::exception& e) {
-    pt.ok = false;
-    pt.error = e.what();
+  const double f0 = sine.trajectory ? sine.trajectory->frequency_hz() : 0.0;
+  if (!(f0 > 0.0)) {
+    pt.error = "the sweep's scenario has no periodic trajectory";
+    return pt;
   }
+  const double approach = sine.trajectory->approach_s;
+  const long cycles = std::lround((sine.duration_s - approach) * f0);
+  StudyTask task;
+  task.scenario = sine.file;
+  task.controller = controller;
+  task.seed = sine.seed;
+  task.overrides = {{"scenario.trajectory.frequency_hz", number_text(f)},
+                    {"scenario.duration_s", number_text(approach + static_cast<double>(cycles) / f)}};
+  const StudyTaskResult r = run_study_task(task, &maker);
+  if (r.status == "failed") {
+    pt.error = r.error;
+    return pt;
+  }
+  pt.tracking = r.tracking;
+  pt.percent = percent_metrics(std::span<const TrackingMetrics>(&pt.tracking, 1),
+                               std::span<const std::array<double, 2>>(&pt.tracking.desired_range_deg, 1));
+  pt.amplitude_ratio = r.tracking.amplitude_ratio;
+  pt.phase_lag_deg = r.tracking.phase_lag_deg;
+  pt.ok = r.completed;
+  if (!pt.ok) pt.error = "the supervisor stopped the run: " + r.supervisor_text;
   return pt;
 }
 
@@ -592,7 +587,7 @@ void parallel_for(std::size_t n, unsigned jobs, const std::function<void(std::si
 }
 
 namespace {
-SweepResult sweep(const ReproduceOptions& o, const ExperimentScenarios& scenarios, const Protocol& protocol,
+SweepResult sweep(const ReproduceOptions& o, const ExperimentScenarios& scenarios,
                   const runtime::ControllerMaker& maker, const ReproduceProgress& progress) {
   SweepResult res;
   res.breakdown_me_pct = o.breakdown_me_pct;
@@ -616,7 +611,7 @@ SweepResult sweep(const ReproduceOptions& o, const ExperimentScenarios& scenario
   std::size_t done = 0;
   parallel_for(order.size(), o.jobs, [&](std::size_t k) {
     SweepPoint& pt = res.points[order[k]];
-    pt = sweep_point(pt.controller, pt.frequency_hz, scenarios.sine_no_subject, protocol, maker);
+    pt = sweep_point(pt.controller, pt.frequency_hz, scenarios.sine_no_subject, maker);
     if (progress) {
       std::lock_guard<std::mutex> lock(m);
       progress(++done, order.size(), "sweep " + number_text(pt.frequency_hz) + " Hz " + pt.controller);
@@ -643,7 +638,7 @@ SweepResult sweep_frequency(const ReproduceOptions& o, const runtime::Controller
                             const ReproduceProgress& progress) {
   validate(o);
   const ExperimentScenarios scenarios = load_experiment_scenarios(o.scenario_dir, {}, o.overrides);
-  return sweep(o, scenarios, protocol_of(scenarios, o.analysis), maker, progress);
+  return sweep(o, scenarios, maker, progress);
 }
 
 ReproduceResult reproduce(const ReproduceOptions& options, const runtime::ControllerMaker& maker,
@@ -701,7 +696,7 @@ ReproduceResult reproduce(const ReproduceOptions& options, const runtime::Contro
   }
   res.runs_wall_s = seconds_since(t0);
 
-  if (!o.sweep_frequencies_hz.empty()) res.sweep = sweep(o, scenarios, protocol, maker, progress);
+  if (!o.sweep_frequencies_hz.empty()) res.sweep = sweep(o, scenarios, maker, progress);
 
   const auto tf = std::chrono::steady_clock::now();
   if (o.figures) res.figure_files = write_figures(res, o.out_dir, o.jobs, &res.warnings);

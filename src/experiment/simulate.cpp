@@ -67,7 +67,12 @@ SimulateOutcome simulate(const sim::Scenario& scenario_in, const SimulateRequest
   runtime::SimBackend robot(out.setup, clock, backend);
   const double from_s = scenario.evaluate_from_s, to_s = scenario.duration_s;
   runtime::MemorySink memory(req.keep_records ? runtime::record_capacity(plan) : 0);
-  TrackingMetricsSink metrics(from_s, to_s);
+  // A periodic trajectory's frequency response too (the fitted amplitude ratio and phase lag at its frequency, time
+  // counted from the end of its approach, as the frequency sweep reads them).
+  const double sine_f = scenario.trajectory ? scenario.trajectory->frequency_hz() : 0.0;
+  TrackingMetricsSink metrics = sine_f > 0.0
+                                    ? TrackingMetricsSink(from_s, to_s, sine_f, scenario.trajectory->approach_s)
+                                    : TrackingMetricsSink(from_s, to_s);
   runtime::TeeSink sink(req.keep_records ? static_cast<runtime::RecordSink*>(&memory) : nullptr, &metrics);
   runtime::Loop loop(plan.loop, clock, robot, *plan.controller, plan.supervisor, plan.trajectory_ptr(),
                      req.keep_records ? static_cast<runtime::RecordSink*>(&sink) : &metrics);

@@ -111,6 +111,8 @@ std::vector<std::pair<std::string, double>> metric_columns(const TrackingMetrics
   put("angle_me_pct", me_pct);
   put("angle_ae_pct", ae_pct);
   put("desired_range_deg", m.desired_range_deg);
+  put("amplitude_ratio", m.amplitude_ratio);
+  put("phase_lag_deg", m.phase_lag_deg);
   c.emplace_back("samples", static_cast<double>(m.samples));
   return c;
 }
@@ -229,7 +231,7 @@ const std::vector<std::string>& study_metric_names() {
   static const std::vector<std::string> kNames{"actuator_me_mm", "actuator_ae_mm", "actuator_rmsd_mm",
                                                "angle_me_deg",   "angle_ae_deg",   "angle_rmsd_deg",
                                                "angle_me_pct",   "angle_ae_pct",   "desired_range_deg",
-                                               "samples"};
+                                               "amplitude_ratio", "phase_lag_deg", "samples"};
   return kNames;
 }
 
@@ -243,7 +245,9 @@ std::vector<std::string> study_parameter_keys(const config::StudySpec& spec) {
 std::vector<StudyTask> expand_study(const config::StudySpec& spec) {
   const auto samples = draw_samples(spec);
   std::size_t combos = 1;
-  for (const auto& a : spec.grid) combos *= a.values.size();
+  for (const auto& a : spec.grid) {
+    if (!a.linked) combos *= a.values.size();
+  }
   std::vector<StudyTask> tasks;
   tasks.reserve(spec.task_count());
   for (const auto& sc : spec.scenarios) {
@@ -253,8 +257,12 @@ std::vector<StudyTask> expand_study(const config::StudySpec& spec) {
         std::size_t rest = c;  // mixed radix, the last axis fastest
         std::vector<std::size_t> pick(spec.grid.size());
         for (std::size_t a = spec.grid.size(); a-- > 0;) {
+          if (spec.grid[a].linked) continue;  // set from its leader below
           pick[a] = rest % spec.grid[a].values.size();
           rest /= spec.grid[a].values.size();
+        }
+        for (std::size_t a = 1; a < spec.grid.size(); ++a) {
+          if (spec.grid[a].linked) pick[a] = pick[a - 1];
         }
         for (std::size_t a = 0; a < spec.grid.size(); ++a) grid.push_back({spec.grid[a].key, spec.grid[a].values[pick[a]]});
         for (const auto& sample : samples) {
@@ -268,7 +276,7 @@ std::vector<StudyTask> expand_study(const config::StudySpec& spec) {
   return tasks;
 }
 
-StudyTaskResult run_study_task(const StudyTask& t) {
+StudyTaskResult run_study_task(const StudyTask& t, const runtime::ControllerMaker* maker) {
   const auto start = std::chrono::steady_clock::now();
   SimulateRequest req;
   req.scenario_path = t.scenario;
@@ -279,10 +287,12 @@ StudyTaskResult run_study_task(const StudyTask& t) {
   req.overrides = t.overrides;
   StudyTaskResult out;
   try {
-    const SimulateOutcome r = simulate(req, config::default_controller_maker(t.overrides));
+    const SimulateOutcome r = simulate(req, maker != nullptr ? *maker : config::default_controller_maker(t.overrides));
     out.completed = r.completed();
     out.supervisor_state = r.supervisor.state;
     out.supervisor_rule = r.supervisor.rule;
+    if (r.supervisor.stopped()) out.supervisor_text = r.supervisor.text;
+    out.tracking = r.metrics;
     out.metrics = metric_columns(r.metrics);
   } catch (const std::exception& e) {
     out.status = "failed";

@@ -15,6 +15,8 @@
 #include <string>
 
 #include "softankle/config/study.hpp"
+#include "softankle/config/loader.hpp"
+#include "softankle/experiment/reproduce.hpp"
 #include "softankle/experiment/robustness.hpp"
 #include "support/problems.hpp"
 #include "support/temp_dir.hpp"
@@ -265,6 +267,60 @@ TEST(Robustness, AStudyWithoutTheRangesIsRefusedAndTheShippedPresetLoads) {
     const StudyTaskResult res = run_study_task(t);
     EXPECT_EQ(res.status, "done") << res.error;
   }
+}
+
+// The sweep of `softankle sweep` is the shipped frequency-sweep study: the same runs, the same figures bit for bit
+// (ME %, amplitude ratio and phase lag per axis), and the study's keys that vary together make one task each.
+TEST(FrequencySweep, TheSweepIsTheShippedStudysTasks) {
+  TempDir d;
+  const auto spec = config::load_study(config::default_study_dir() + "/frequency-sweep.yaml");
+  ASSERT_EQ(spec.task_count(), 12u);  // 2 controllers x 6 (frequency, duration) pairs, not 36
+  const auto tasks = expand_study(spec);
+  EXPECT_EQ(tasks[1].overrides[0].value, "0.1");
+  EXPECT_EQ(tasks[1].overrides[1].value, "42");
+  EXPECT_EQ(tasks[3].overrides[1].value, "15.333333333333334");
+  StudyOptions so;
+  so.out_dir = (d.path / "study").string();
+  so.range = std::make_pair(std::size_t{0}, std::size_t{4});  // BS-SMC at 0.05 to 0.3 Hz (the longest runs)
+  run_study(spec, so);
+  const StudyTable table = read_study_table(so.out_dir);
+  ASSERT_EQ(table.rows.size(), 4u);
+
+  ReproduceOptions o;
+  o.controllers = {"bs-smc"};
+  o.sweep_frequencies_hz = {0.05, 0.1, 0.2, 0.3};
+  const SweepResult sw = sweep_frequency(o, config::default_controller_maker());
+  ASSERT_EQ(sw.points.size(), 4u);
+  for (std::size_t i = 0; i < 4; ++i) {
+    const auto& pt = sw.points[i];
+    const auto& m = table.rows[i].metrics;
+    ASSERT_TRUE(pt.ok) << pt.error;
+    EXPECT_EQ(pt.frequency_hz, std::stod(tasks[i].overrides[0].value));
+    for (std::size_t j = 0; j < 2; ++j) {
+      EXPECT_EQ(pt.amplitude_ratio[j], m.at(fmt::format("amplitude_ratio[{}]", j))) << i;
+      EXPECT_EQ(pt.phase_lag_deg[j], m.at(fmt::format("phase_lag_deg[{}]", j))) << i;
+      EXPECT_EQ(pt.tracking.angle_rmsd_deg[j], m.at(fmt::format("angle_rmsd_deg[{}]", j))) << i;
+    }
+    EXPECT_EQ(pt.percent.me_pct, std::max(m.at("angle_me_pct[0]"), m.at("angle_me_pct[1]"))) << i;
+    // physics: below the breakdown the platform follows the sine, with a lag that grows with the frequency
+    EXPECT_GT(pt.amplitude_ratio[0], 0.8);
+    EXPECT_LT(pt.amplitude_ratio[0], 1.2);
+    if (i > 0) {
+      EXPECT_GT(pt.phase_lag_deg[0], sw.points[i - 1].phase_lag_deg[0]) << i;
+    }
+  }
+}
+
+TEST(FrequencySweep, AKeysAxisNeedsOneValuePerKey) {
+  TempDir d;
+  const auto ps = test::problems_of([&] {
+    config::load_study(write(d.path / "bad.yaml",
+                             "name: bad\nscenarios: [sine-no-subject]\ncontrollers: [bs-smc]\nseeds: [1]\n"
+                             "grid:\n  - keys: [scenario.trajectory.frequency_hz, scenario.duration_s]\n"
+                             "    values: [[0.1, 42], [0.2]]\n"));
+  });
+  ASSERT_FALSE(ps.empty());
+  EXPECT_EQ(ps[0].key, "grid[0].values[1]");
 }
 
 }  // namespace

@@ -12,6 +12,9 @@ namespace softankle::config {
 struct StudyAxis {
   std::string key;                   ///< "controller.gains.k1", "truth.mass_scale", ...
   std::vector<std::string> values;   ///< YAML text: "1.2", "[6, 6]"
+  /// Varies with the axis before it (a `keys:` entry's second and later keys): it takes that axis' value index and
+  /// adds no combinations; its values are as many.
+  bool linked = false;
 };
 
 /// One sampled parameter: uniform in [from, to], `repeat` > 1 sets it as a list of that many equal numbers (both axes
@@ -29,7 +32,7 @@ struct StudySpec {
   std::vector<std::string> scenarios;      ///< scenario files, resolved
   std::vector<std::string> controllers;
   std::vector<std::uint64_t> seeds;
-  std::vector<StudyAxis> grid;             ///< every combination, the first axis outermost
+  std::vector<StudyAxis> grid;             ///< every combination, the first axis outermost (linked axes: one)
   std::string sample_method = "none";      ///< "none", "random", "latin-hypercube", "sobol"
   int sample_count = 0;
   std::uint64_t sample_seed = 1;

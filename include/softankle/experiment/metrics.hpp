@@ -3,6 +3,8 @@
 // Table 7 percentages, step-response figures, per-phase disturbance figures, a chattering index, and a sine fit for
 // the frequency sweep. Everything here is a pure function of signals; outside the real-time path.
 #include <array>
+#include <cmath>
+#include <limits>
 #include <cstddef>
 #include <cstdint>
 #include <span>
@@ -31,12 +33,18 @@ struct ErrorAccumulator {
   ErrorStats stats() const noexcept;
 };
 
+inline constexpr double kNoFit = std::numeric_limits<double>::quiet_NaN();
+
 struct TrackingMetrics {
   std::array<double, 3> actuator_me_mm{}, actuator_ae_mm{}, actuator_rmsd_mm{};
   std::array<double, 2> angle_me_deg{}, angle_ae_deg{}, angle_rmsd_deg{};
   /// Peak-to-peak range of the desired angles over the same rows [deg] (as desired_range_deg()); Table 7 divides ME
   /// and AE by it.
   std::array<double, 2> desired_range_deg{};
+  /// A sine's frequency response over the same rows, when the accumulator was given the sine's frequency (else
+  /// NaN): the fitted amplitude of q over that of q_d per axis [-], and the phase of q_d minus that of q, in
+  /// (-180, 180] [deg] (the frequency sweep's figures).
+  std::array<double, 2> amplitude_ratio{kNoFit, kNoFit}, phase_lag_deg{kNoFit, kNoFit};
   double from_s = 0.0, to_s = 0.0;
   std::size_t samples = 0;
 };
@@ -46,9 +54,39 @@ struct TrackingMetrics {
 TrackingMetrics tracking_metrics(std::span<const runtime::LogRecord> rows, double from_s, double to_s);
 
 /// The same, one record at a time and without keeping any (a run's metrics on the fly).
+/// The normal equations of the least-squares fit y(t) ~ c + a sin(2 pi f t) + b cos(2 pi f t) of N signals at one
+/// frequency, summed one sample at a time (fit_sine's, in the same order of operations).
+template <std::size_t N>
+struct SineFitSums {
+  double w = 0.0;  ///< 2 pi f [rad/s]
+  double s11 = 0, s1s = 0, s1c = 0, sss = 0, ssc = 0, scc = 0;
+  std::array<double, N> b1{}, bs{}, bc{};
+  void add(double t, const std::array<double, N>& y) noexcept {
+    const double sn = std::sin(w * t), cs = std::cos(w * t);
+    s11 += 1.0;
+    s1s += sn;
+    s1c += cs;
+    sss += sn * sn;
+    ssc += sn * cs;
+    scc += cs * cs;
+    for (std::size_t i = 0; i < N; ++i) {
+      b1[i] += y[i];
+      bs[i] += y[i] * sn;
+      bc[i] += y[i] * cs;
+    }
+  }
+};
+struct SineFit;
+/// Solves the normal equations for signal i; a zero fit when there are fewer than 3 samples or they are singular.
+SineFit solve_sine_fit(double s11, double s1s, double s1c, double sss, double ssc, double scc, double b1, double bs,
+                       double bc);
+
 class TrackingAccumulator {
  public:
   TrackingAccumulator(double from_s, double to_s) noexcept;
+  /// Also fits q_d and q of each axis to a sine of `sine_frequency_hz` over the window, time counted from
+  /// `sine_origin_s` (the amplitude ratio and phase lag of TrackingMetrics).
+  TrackingAccumulator(double from_s, double to_s, double sine_frequency_hz, double sine_origin_s) noexcept;
   void add(const runtime::LogRecord& r) noexcept;
   TrackingMetrics metrics() const noexcept;
 
@@ -56,12 +94,17 @@ class TrackingAccumulator {
   double from_s_, to_s_;
   std::array<ErrorAccumulator, 5> err_{};  // x1..x3 [mm], theta, phi [deg]
   std::array<double, 2> qd_lo_{}, qd_hi_{};  // desired angles' extremes [deg]
+  bool fit_ = false;
+  double origin_s_ = 0.0;
+  SineFitSums<4> sine_{};  // q_d theta, q_d phi, q theta, q phi [rad]
 };
 
 /// A record sink that computes a run's tracking metrics on the fly and keeps no rows (a study's task).
 class TrackingMetricsSink final : public runtime::RecordSink {
  public:
   TrackingMetricsSink(double from_s, double to_s) noexcept : acc_(from_s, to_s) {}
+  TrackingMetricsSink(double from_s, double to_s, double sine_frequency_hz, double sine_origin_s) noexcept
+      : acc_(from_s, to_s, sine_frequency_hz, sine_origin_s) {}
   void record(const runtime::LogRecord& r) noexcept override { acc_.add(r); }
   TrackingMetrics metrics() const noexcept { return acc_.metrics(); }
 

@@ -13,6 +13,8 @@
 
 #include "softankle/config/overrides.hpp"
 #include "softankle/config/study.hpp"
+#include "softankle/experiment/metrics.hpp"
+#include "softankle/runtime/scenario_run.hpp"
 
 namespace softankle::experiment {
 
@@ -43,6 +45,8 @@ struct StudyTaskResult {
   std::string error;             ///< a failed task's message
   bool completed = false;        ///< the run ended without the supervisor stopping it
   std::string supervisor_state, supervisor_rule;
+  std::string supervisor_text;   ///< the rule with what tripped it ("" when it never stopped the run)
+  TrackingMetrics tracking;      ///< the run's metrics as computed (the columns below are made of them)
   /// Every metric column ("angle_rmsd_deg[0]", ..., "samples"); a percentage of a zero range is NaN.
   std::vector<std::pair<std::string, double>> metrics;
   double wall_s = 0.0;
@@ -52,8 +56,9 @@ struct StudyTaskResult {
 
 /// Runs one task: `simulate` of its scenario, controller, seed and overrides with no per-cycle log, through the one
 /// loop and its supervisor. Never throws: a task that cannot run is "failed" with the message. Deterministic: the
-/// same task gives the same metrics bit for bit.
-StudyTaskResult run_study_task(const StudyTask& task);
+/// same task gives the same metrics bit for bit. `maker`: the controller maker (default: the shipped configuration with
+/// the task's "controller." overrides, config::default_controller_maker).
+StudyTaskResult run_study_task(const StudyTask& task, const runtime::ControllerMaker* maker = nullptr);
 
 struct StudyOptions {
   std::string out_dir;
