@@ -173,6 +173,7 @@ StudySpec load_study(const std::string& path) {
   if (r.has(root, "metrics")) {
     for (const Node& n : r.list(root, "metrics", 1, 100)) s.metrics.push_back(r.text(n, ""));
   }
+  s.keep_logs = r.flag_or(root, "logs", false);
   if (r.problem_count() == 0 && s.task_count() > static_cast<std::size_t>(kMaxTasks)) {
     r.problem(root, "", "a study of at most 10000000 tasks (it has " + std::to_string(s.task_count()) + ")");
   }

@@ -276,14 +276,20 @@ std::vector<StudyTask> expand_study(const config::StudySpec& spec) {
   return tasks;
 }
 
-StudyTaskResult run_study_task(const StudyTask& t, const runtime::ControllerMaker* maker) {
+std::string study_task_log_dir(const std::string& dir, std::size_t index) {
+  return (fs::path(dir) / "logs" / fmt::format("task-{:06d}", index)).string();
+}
+
+StudyTaskResult run_study_task(const StudyTask& t, const runtime::ControllerMaker* maker, const std::string& log_dir) {
   const auto start = std::chrono::steady_clock::now();
   SimulateRequest req;
   req.scenario_path = t.scenario;
   req.controller = t.controller;
   req.has_seed_override = true;
   req.seed_override = t.seed;
-  req.keep_records = false;
+  req.keep_records = !log_dir.empty();
+  req.out_dir = log_dir;
+  req.overwrite = true;  // a task run again after a kill replaces its partial log
   req.overrides = t.overrides;
   StudyTaskResult out;
   try {
@@ -348,7 +354,8 @@ StudyOutcome run_study(const config::StudySpec& spec, const StudyOptions& option
   std::string write_error;
   parallel_for(pending.size(), options.jobs, [&](std::size_t k) {
     const StudyTask& t = tasks[pending[k]];
-    const StudyTaskResult r = run_study_task(t);
+    const StudyTaskResult r =
+        run_study_task(t, nullptr, spec.keep_logs ? study_task_log_dir(options.out_dir, t.index) : std::string());
     nlohmann::json metrics = nlohmann::json::object();
     for (const auto& [name, v] : r.metrics) {
       if (std::isfinite(v)) metrics[name] = v;

@@ -169,5 +169,33 @@ TEST(Study, AFailedTaskIsRecordedWithItsErrorAndAnotherStudysFolderIsRefused) {
   EXPECT_EQ(read(r.results_csv).find("failed"), std::string::npos);
 }
 
+// `logs: true`: every task also writes its per-cycle log, and its metrics are those of the run without one.
+TEST(Study, LogsOnRequestWithTheSameMetrics) {
+  TempDir d;
+  const std::string body = "scenarios: [step]\ncontrollers: [bs-smc]\ngrid:\n  - key: scenario.duration_s\n"
+                           "    values: [11]\nseeds: [1, 2]\nmetrics: [angle_rmsd_deg]\n";
+  const auto with = config::load_study(write(d.path / "with.yaml", "name: with\nlogs: true\n" + body));
+  const auto without = config::load_study(write(d.path / "without.yaml", "name: without\n" + body));
+  EXPECT_TRUE(with.keep_logs);
+  EXPECT_FALSE(without.keep_logs);
+  StudyOptions a, b;
+  a.out_dir = (d.path / "a").string();
+  b.out_dir = (d.path / "b").string();
+  run_study(with, a);
+  run_study(without, b);
+  EXPECT_EQ(read(d.path / "a" / "results.csv"), read(d.path / "b" / "results.csv"));
+  EXPECT_FALSE(fs::exists(d.path / "b" / "logs"));
+  for (std::size_t i = 0; i < 2; ++i) {
+    const fs::path log = fs::path(study_task_log_dir(a.out_dir, i)) / "log.csv";
+    ASSERT_TRUE(fs::is_regular_file(log)) << log;
+    std::istringstream lines(read(log));
+    std::string line;
+    std::size_t n = 0;
+    while (std::getline(lines, line)) ++n;
+    EXPECT_GT(n, 11000u) << log;  // a header and a row per 1-ms cycle of the 11-s run (and its stop)
+  }
+  EXPECT_EQ(fs::path(study_task_log_dir("D", 7)).filename(), "task-000007");
+}
+
 }  // namespace
 }  // namespace softankle::experiment

@@ -38,6 +38,7 @@ struct StudySpec {
   std::uint64_t sample_seed = 1;
   std::vector<StudySampled> sampled;
   std::vector<std::string> metrics;        ///< metric names of a run's summary to keep; empty: all
+  bool keep_logs = false;                  ///< `logs: true`: each task also writes its per-cycle log (DIR/logs/)
   /// Tasks: scenarios x controllers x grid combinations x samples (1 without sampling) x seeds.
   std::size_t task_count() const noexcept;
 };

@@ -58,7 +58,13 @@ struct StudyTaskResult {
 /// loop and its supervisor. Never throws: a task that cannot run is "failed" with the message. Deterministic: the
 /// same task gives the same metrics bit for bit. `maker`: the controller maker (default: the shipped configuration with
 /// the task's "controller." overrides, config::default_controller_maker).
-StudyTaskResult run_study_task(const StudyTask& task, const runtime::ControllerMaker* maker = nullptr);
+/// `log_dir` non-empty: the run keeps its per-cycle rows and writes them there (log.csv and summary.json, as
+/// `simulate --out`); the metrics are the same.
+StudyTaskResult run_study_task(const StudyTask& task, const runtime::ControllerMaker* maker = nullptr,
+                               const std::string& log_dir = "");
+
+/// The folder of task i's log in a study's DIR when the study keeps logs: DIR/logs/task-<i, 6 digits>.
+std::string study_task_log_dir(const std::string& dir, std::size_t index);
 
 struct StudyOptions {
   std::string out_dir;
