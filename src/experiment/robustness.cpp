@@ -22,8 +22,6 @@ namespace fs = std::filesystem;
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-constexpr const char* kColour[8] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd",
-                                    "#ff7f0e", "#8c564b", "#e377c2", "#17becf"};
 constexpr std::array<const char*, 6> kFigureTitle{"ME % (no subject)", "AE % (no subject)", "RMSD [deg] (no subject)",
                                                    "ME % (with subject)", "AE % (with subject)",
                                                    "RMSD [deg] (with subject)"};
@@ -242,7 +240,7 @@ RobustnessFiles write_robustness(const RobustnessResult& r, const std::string& d
       const std::string file = (d / "figures" / "data" / fmt::format("robustness-{}-{}.dat", kTable7Figures[f], ci)).string();
       write_file(file, dat);
       plot += fmt::format("{}{} using 1:2 with boxes lc rgb '{}' title \"{}\"", plot.empty() ? "" : ", ",
-                          gnuplot_quote(file), kColour[ci % 8], r.controllers[ci].controller);
+                          gnuplot_quote(file), kSeriesColour[ci % 8], r.controllers[ci].controller);
     }
     script += fmt::format("set title \"{}\"\nset boxwidth {}\nset yrange [0:*]\nset ylabel \"cases\"\nplot {}\n",
                           kFigureTitle[f], w, plot);

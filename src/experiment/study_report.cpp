@@ -25,8 +25,6 @@ namespace fs = std::filesystem;
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-constexpr const char* kColour[8] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd",
-                                    "#ff7f0e", "#8c564b", "#e377c2", "#17becf"};
 
 std::string trim(const std::string& s) {
   const auto a = s.find_first_not_of(" \t");
@@ -251,7 +249,7 @@ StudyReportOutcome write_study_report(const std::string& dir, const StudyReportO
         const std::string file = data_file(fmt::format("{}-{}.dat", id, g));
         write_file(file, dat);
         plot += fmt::format("{}{} using 1:2 with points pt 7 ps 0.8 lc rgb '{}' title \"{}\"", plot.empty() ? "" : ", \\\n  ",
-                            gnuplot_quote(file), kColour[g % 8], groups[g]);
+                            gnuplot_quote(file), kSeriesColour[g % 8], groups[g]);
       }
       Figure f;
       f.file = "figures/" + id + ".png";
@@ -294,7 +292,7 @@ StudyReportOutcome write_study_report(const std::string& dir, const StudyReportO
         const std::string file = data_file(fmt::format("{}-{}.dat", id, g));
         write_file(file, dat);
         plot += fmt::format("{}{} using 1:2 with boxes fs transparent solid 0.35 lc rgb '{}' title \"{}\"",
-                            plot.empty() ? "" : ", \\\n  ", gnuplot_quote(file), kColour[g % 8], groups[g]);
+                            plot.empty() ? "" : ", \\\n  ", gnuplot_quote(file), kSeriesColour[g % 8], groups[g]);
       }
       Figure f;
       f.file = "figures/" + id + ".png";

@@ -19,6 +19,7 @@
 #include "softankle/experiment/reproduce.hpp"
 #include "softankle/experiment/robustness.hpp"
 #include "support/problems.hpp"
+#include "support/files.hpp"
 #include "support/temp_dir.hpp"
 
 namespace softankle::experiment {
@@ -27,17 +28,9 @@ namespace {
 namespace fs = std::filesystem;
 using test::TempDir;
 
-std::string write(const fs::path& p, const std::string& text) {
-  std::ofstream(p) << text;
-  return p.string();
-}
+constexpr auto* write = &test::write_text;
 
-std::string read(const fs::path& p) {
-  std::ifstream in(p);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+constexpr auto* read = &test::read_text;
 
 bool is_png(const fs::path& p) {
   std::ifstream in(p, std::ios::binary);

@@ -18,6 +18,7 @@
 #include "softankle/config/study.hpp"
 #include "softankle/core/error.hpp"
 #include "support/problems.hpp"
+#include "support/files.hpp"
 #include "support/temp_dir.hpp"
 
 namespace softankle::experiment {
@@ -27,12 +28,7 @@ namespace fs = std::filesystem;
 using test::problems_of;
 using test::TempDir;
 
-std::string read(const fs::path& p) {
-  std::ifstream in(p);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
+constexpr auto* read = &test::read_text;
 
 // Two tasks of 6 s (the sine without subject, 4 s evaluated) on two robots of a Latin hypercube: an evaluation is
 // two short runs, so that a search of a dozen evaluations stays well under a second.
