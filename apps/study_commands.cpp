@@ -69,6 +69,9 @@ void add_study_commands(CLI::App& app, Registry& reg) {
   auto range = std::make_shared<std::string>();
   run->add_option("--range", *range, "only the tasks FIRST:LAST (from FIRST, before LAST; what a Slurm array task "
                                      "runs)");
+  run->add_option("--stride", opt->stride, "with --range: only every N-th task from FIRST (a Slurm array task's "
+                                          "share)")
+      ->check(CLI::Range(std::size_t{1}, std::size_t{100000000}));
   auto slurm = std::make_shared<experiment::SlurmOptions>();
   auto use_slurm = std::make_shared<bool>(false);
   run->add_flag("--slurm", *use_slurm, "submit the study as a Slurm job array (sbatch) instead, print the job id; "
@@ -84,6 +87,7 @@ void add_study_commands(CLI::App& app, Registry& reg) {
     const config::StudySpec spec = config::load_study(*file);
     if (*use_slurm) {
       if (!range->empty()) throw Error(Problem{"", "--range", *range, "no --range with --slurm (each array task has one)"});
+      if (opt->stride != 1) throw Error(Problem{"", "--stride", std::to_string(opt->stride), "no --stride with --slurm"});
       slurm->out_dir = opt->out_dir;
       slurm->overwrite = opt->overwrite;
       const auto sub = experiment::submit_study_slurm(spec, *slurm);

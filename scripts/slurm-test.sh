@@ -102,10 +102,11 @@ rows=$(($(wc -l < "$work/local/results.csv") - 1))
 echo "slurm-test: the job array's table equals the local run's ($rows tasks): local $(awk "BEGIN {print $t1 - $t0}") s, Slurm $(awk "BEGIN {print $t2 - $t1}") s from submit to collect"
 
 # A lost array task: its shard goes, collect names its tasks and fails; --resubmit-missing runs it again.
+# Array task 3 of the 8 ran the tasks 3, 11, 19, ..., 59 (every 8th from 3).
 rm -rf "$work/slurm/shards/3"
-sqlite3 "$work/slurm/study.db" "DELETE FROM task WHERE task >= 24 AND task < 32"
+sqlite3 "$work/slurm/study.db" "DELETE FROM task WHERE task % 8 = 3"
 if "$softankle" study collect "$work/slurm" > "$work/collect.txt"; then fail "collect did not notice the lost array task"; fi
-grep -q "missing tasks: 24,25,26,27,28,29,30,31 (array tasks 3)" "$work/collect.txt" || { cat "$work/collect.txt" >&2; fail "collect did not name the lost tasks"; }
+grep -q "missing tasks: 3,11,19,27,35,43,51,59 (array tasks 3)" "$work/collect.txt" || { cat "$work/collect.txt" >&2; fail "collect did not name the lost tasks"; }
 # (collect exits 1 here: it found the tasks missing before it resubmitted them)
 out=$("$softankle" study collect "$work/slurm" --resubmit-missing --json || true)
 again=$(echo "$out" | sed -n 's/.*"resubmitted_job": "\([0-9]*\)".*/\1/p')

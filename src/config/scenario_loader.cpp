@@ -76,7 +76,7 @@ void load_samples_csv(YamlReader& r, const Node& at, const std::string& key, con
 
 Profile read_profile(YamlReader& r, const Node& n, const config::Range& range, const std::string& scenario_file) {
   Profile p;
-  const std::string kind = r.choice(n, "kind", {"constant", "steps", "ramp", "sine", "csv"});
+  const std::string kind = r.choice(n, "kind", {"constant", "steps", "ramp", "sine", "csv", "prbs", "chirp", "triangle"});
   if (kind == "constant") {
     p.kind = Profile::Kind::kConstant;
     p.value = r.number(n, "value", range);
@@ -108,6 +108,58 @@ Profile read_profile(YamlReader& r, const Node& n, const config::Range& range, c
     p.phase_rad = deg2rad(r.number_or(n, "phase_deg", config::closed(-360.0, 360.0), 0.0));
     if (!(range.contains(p.offset - p.amplitude) && range.contains(p.offset + p.amplitude))) {
       r.problem(n, "amplitude", "offset +- amplitude within " + range.describe());
+    }
+  } else if (kind == "prbs") {
+    // A maximum-length pseudo-random binary sequence (a 9-bit linear feedback shift register, x^9 + x^5 + 1, period
+    // 511 bits): `low` or `high` for each bit of bit_s from start_s to end_s, `initial` before and after. Its
+    // spectrum is flat up to about 0.44 / bit_s; `seed` (1 to 511) is the register's first state.
+    p.kind = Profile::Kind::kSteps;
+    const double low = r.number(n, "low", range), high = r.number(n, "high", range);
+    p.value = r.number(n, "initial", range);
+    const double start = r.number(n, "start_s", config::non_negative());
+    const double end = r.number(n, "end_s", config::non_negative());
+    const double bit = r.number(n, "bit_s", config::closed(0.001, 60.0));
+    auto reg = static_cast<unsigned>(r.integer_or(n, "seed", 1, 511, 1));
+    if (!(high > low)) r.problem(n, "high", "a value above low");
+    if (!(end > start)) r.problem(n, "end_s", "a time after start_s");
+    if (end > start && (end - start) / bit > 100000.0) r.problem(n, "bit_s", "at most 100000 bits from start_s to end_s");
+    if (high > low && end > start && bit > 0.0 && (end - start) / bit <= 100000.0) {
+      for (double t = start; t < end - 1e-12; t += bit) {
+        const unsigned b = ((reg >> 8) ^ (reg >> 4)) & 1u;  // taps 9 and 5
+        reg = ((reg << 1) | b) & 0x1FFu;
+        p.times_s.push_back(t);
+        p.values.push_back((reg & 1u) != 0 ? high : low);
+      }
+      p.times_s.push_back(end);
+      p.values.push_back(p.value);
+    }
+  } else if (kind == "chirp") {
+    p.kind = Profile::Kind::kChirp;
+    p.offset = r.number(n, "offset", range);
+    p.amplitude = r.number(n, "amplitude", config::non_negative());
+    p.start_s = r.number(n, "start_s", config::non_negative());
+    p.end_s = r.number(n, "end_s", config::non_negative());
+    p.frequency_hz = r.number(n, "from_hz", config::closed(0.0, 100.0));
+    p.to_frequency_hz = r.number(n, "to_hz", config::closed(0.0, 100.0));
+    if (!(p.end_s > p.start_s)) r.problem(n, "end_s", "a time after start_s");
+    if (!(range.contains(p.offset - p.amplitude) && range.contains(p.offset + p.amplitude))) {
+      r.problem(n, "amplitude", "offset +- amplitude within " + range.describe());
+    }
+  } else if (kind == "triangle") {
+    // From `base`, a ramp up to each of `peaks` and back, each ramp ramp_s long, from start_s: the largest peak
+    // traces the major loop of a hysteresis, the smaller ones minor loops. Linear between the vertices.
+    p.kind = Profile::Kind::kSamples;
+    const double base = r.number(n, "base", range);
+    double t = r.number(n, "start_s", config::non_negative());
+    const double ramp = r.number(n, "ramp_s", config::closed(0.01, 600.0));
+    p.times_s.push_back(t);
+    p.values.push_back(base);
+    for (const Node& k : r.list(n, "peaks", 1, 100)) {
+      const double peak = r.number(k, "", range);
+      p.times_s.push_back(t += ramp);
+      p.values.push_back(peak);
+      p.times_s.push_back(t += ramp);
+      p.values.push_back(base);
     }
   } else if (kind == "csv") {
     p.kind = Profile::Kind::kSamples;

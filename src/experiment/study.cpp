@@ -344,13 +344,16 @@ StudyOutcome run_study(const config::StudySpec& spec, const StudyOptions& option
   }
 
   std::vector<std::size_t> pending;
-  for (std::size_t i = first; i < last; ++i) {
+  const std::size_t stride = std::max<std::size_t>(1, options.stride);
+  std::size_t selected = 0;
+  for (std::size_t i = first; i < last; i += stride) {
+    ++selected;
     if (done.count(i) == 0) pending.push_back(i);
   }
-  out.skipped = (last - first) - pending.size();
+  out.skipped = selected - pending.size();
   std::mutex mu;
   std::size_t finished = out.skipped, failed_now = 0;
-  if (progress) progress(finished, last - first, 0);
+  if (progress) progress(finished, selected, 0);
   std::string write_error;
   parallel_for(pending.size(), options.jobs, [&](std::size_t k) {
     const StudyTask& t = tasks[pending[k]];
@@ -379,7 +382,7 @@ StudyOutcome run_study(const config::StudySpec& spec, const StudyOptions& option
     ++finished;
     ++out.ran;
     if (r.status == "failed") ++failed_now;
-    if (progress) progress(finished, last - first, failed_now);
+    if (progress) progress(finished, selected, failed_now);
   });
   if (!write_error.empty()) {
     throw Error(Problem{out.database, "", "", "", 0, "a finished task could not be recorded: " + write_error});
@@ -471,9 +474,11 @@ SlurmSubmission submit_study_slurm(const config::StudySpec& spec, const SlurmOpt
   if (!options.partition.empty()) script += fmt::format("#SBATCH --partition={}\n", options.partition);
   script += "set -euo pipefail\n";
   script += fmt::format("K={}\nN={}\n", k, n);
-  script += "first=$(( SLURM_ARRAY_TASK_ID * K ))\nlast=$(( first + K ))\nif (( last > N )); then last=$N; fi\n";
-  script += fmt::format("exec {} study run {} --out {}/\"$SLURM_ARRAY_TASK_ID\" --range \"$first:$last\" --jobs 1 "
-                        "--quiet\n",
+  // Array task i runs the study's tasks i, i + C, i + 2C, ... (C array tasks in all, about K tasks each): strided,
+  // so that each array task gets a share of every part of the study and they end together.
+  script += fmt::format("C={}\n", chunks);
+  script += fmt::format("exec {} study run {} --out {}/\"$SLURM_ARRAY_TASK_ID\" --range \"$SLURM_ARRAY_TASK_ID:$N\" "
+                        "--stride \"$C\" --jobs 1 --quiet\n",
                         shell_quote(softankle), shell_quote(study_file), shell_quote((dir / "shards").string()));
   const std::string subs = meta_value(*db, "submissions");
   const int number = subs.empty() ? 1 : std::stoi(subs) + 1;  // array-1.sbatch, then array-2.sbatch for a resubmission
@@ -575,17 +580,16 @@ CollectOutcome collect_study(const std::string& dir) {
       if (q.getColumn(1).getString() == "failed") out.failed_tasks.push_back(i);
     }
   }
+  const std::size_t chunks =
+      out.tasks_per_job > 0 ? std::max<std::size_t>(1, (tasks.size() + out.tasks_per_job - 1) / out.tasks_per_job) : 1;
+  std::set<std::size_t> chunks_missing;
   for (std::size_t i = 0; i < tasks.size(); ++i) {
     if (have.count(i) == 0) {
       out.missing.push_back(i);
-      if (out.tasks_per_job > 0) {
-        const std::size_t chunk = i / out.tasks_per_job;
-        if (out.missing_array_tasks.empty() || out.missing_array_tasks.back() != chunk) {
-          out.missing_array_tasks.push_back(chunk);
-        }
-      }
+      if (out.tasks_per_job > 0) chunks_missing.insert(i % chunks);  // array task i % C holds task i
     }
   }
+  out.missing_array_tasks.assign(chunks_missing.begin(), chunks_missing.end());
   const TableCounts counts = write_study_table(spec, tasks, *db, out.results_csv);
   out.collected = counts.rows;
   out.failed = counts.failed;

@@ -24,6 +24,13 @@ double Profile::at(double t) const noexcept {
       return from + (to - from) * (t - start_s) / (end_s - start_s);
     }
     case Kind::kSine: return offset + amplitude * sin_inline(2.0 * kPi * frequency_hz * t + phase_rad);
+    case Kind::kChirp: {
+      if (t <= start_s || t >= end_s) return offset;
+      // phase 2 pi (f0 tau + (f1 - f0) tau^2 / (2 T)), tau = t - start_s: the frequency goes from f0 to f1 linearly
+      const double tau = t - start_s, T = end_s - start_s;
+      const double cycles = frequency_hz * tau + 0.5 * (to_frequency_hz - frequency_hz) * tau * tau / T;
+      return offset + amplitude * sin_inline(2.0 * kPi * cycles);
+    }
     case Kind::kSamples: {
       if (times_s.empty()) return 0.0;
       if (t <= times_s.front()) return values.front();

@@ -72,6 +72,8 @@ struct StudyOptions {
   bool overwrite = false;        ///< DIR may hold another study: it is replaced
   /// Only the tasks [first, last) (a Slurm array task's chunk); none: all.
   std::optional<std::pair<std::size_t, std::size_t>> range;
+  /// Every stride-th task of the range from its first (a Slurm array task's share: tasks i, i + C, i + 2C, ...).
+  std::size_t stride = 1;
 };
 
 struct StudyOutcome {
@@ -94,8 +96,9 @@ using StudyProgress = std::function<void(std::size_t done, std::size_t total, st
 StudyOutcome run_study(const config::StudySpec& spec, const StudyOptions& options, const StudyProgress& progress = {});
 
 // ---- on a Slurm cluster ------------------------------------------------------------------------------------------
-// `study run FILE --out DIR --slurm`: a job array whose array task i runs the tasks [i K, (i + 1) K) of the study
-// (`softankle study run FILE --out DIR/shards/i --range A:B --jobs 1`), each into its own shard; `study collect DIR`
+// `study run FILE --out DIR --slurm`: a job array of C = ceil(N / K) array tasks, array task i running the study's
+// tasks i, i + C, i + 2C, ... (`softankle study run FILE --out DIR/shards/i --range i:N --stride C --jobs 1`), each
+// into its own shard; `study collect DIR`
 // merges the shards into DIR/study.db and writes the same results.csv as a local run of the same study.
 
 struct SlurmOptions {

@@ -17,15 +17,17 @@
 
 namespace softankle::sim {
 
-/// A scalar signal of time: constant, steps, ramp, sine, or samples from a CSV file (linear interpolation).
+/// A scalar signal of time: constant, steps, ramp, sine, a linear chirp, or samples (linear interpolation: from a CSV
+/// file, or a triangle sweep's vertices). A pseudo-random binary sequence is steps.
 struct Profile {
-  enum class Kind { kConstant, kSteps, kRamp, kSine, kSamples } kind = Kind::kConstant;
+  enum class Kind { kConstant, kSteps, kRamp, kSine, kSamples, kChirp } kind = Kind::kConstant;
   double value = 0.0;                 ///< constant; initial value of steps
   std::vector<double> times_s;        ///< steps: switching times; samples: sample times
   std::vector<double> values;         ///< steps: value from each time on; samples: values
   double start_s = 0.0, end_s = 1.0;  ///< ramp
   double from = 0.0, to = 0.0;        ///< ramp
-  double offset = 0.0, amplitude = 0.0, frequency_hz = 0.0, phase_rad = 0.0;  ///< sine
+  double offset = 0.0, amplitude = 0.0, frequency_hz = 0.0, phase_rad = 0.0;  ///< sine; chirp (from frequency_hz)
+  double to_frequency_hz = 0.0;       ///< chirp: the frequency at end_s (linear in time from start_s) [Hz]
   double at(double t) const noexcept;
 };
 
