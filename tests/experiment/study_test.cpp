@@ -190,5 +190,23 @@ TEST(Study, LogsOnRequestWithTheSameMetrics) {
   EXPECT_EQ(fs::path(study_task_log_dir("D", 7)).filename(), "task-000007");
 }
 
+// --range with --stride: every stride-th task of the range, what a Slurm array task runs.
+TEST(Study, AStrideRunsEveryNthTaskOfTheRange) {
+  TempDir d;
+  const auto spec = config::load_study(write(d.path / "small.yaml", kSmall));
+  StudyOptions o;
+  o.out_dir = (d.path / "out").string();
+  o.range = std::make_pair(std::size_t{1}, std::size_t{8});
+  o.stride = 3;
+  const auto r = run_study(spec, o);
+  EXPECT_EQ(r.ran, 3u);  // tasks 1, 4, 7
+  std::istringstream lines(read(r.results_csv));
+  std::string line;
+  std::getline(lines, line);
+  std::vector<std::string> first;
+  while (std::getline(lines, line)) first.push_back(line.substr(0, line.find(',')));
+  EXPECT_EQ(first, (std::vector<std::string>{"1", "4", "7"}));
+}
+
 }  // namespace
 }  // namespace softankle::experiment
