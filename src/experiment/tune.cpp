@@ -408,7 +408,9 @@ void validate(const TuneOptions& o, const config::StudySpec& spec) {
   if (!(o.penalty > 0.0 && std::isfinite(o.penalty))) {
     problems.push_back({"", "penalty", num(o.penalty), "a finite number > 0"});
   }
-  for (const auto& [name, b] : o.bounds) {
+  for (const auto& bound : o.bounds) {
+    const std::string& name = bound.first;  // a plain reference: clang 14 cannot capture a structured binding
+    const auto& b = bound.second;
     const std::string text = fmt::format("{}={}:{}", name, num(b.first), num(b.second));
     const bool named = std::any_of(params.begin(), params.end(), [&](const auto& p) { return p.name == name; });
     if (known && !named) {
