@@ -223,15 +223,7 @@ void add_study_commands(CLI::App& app, Registry& reg) {
     const experiment::RobustnessFiles files = experiment::write_robustness(r, ro->out_dir);
     const auto rep = experiment::write_study_report(ro->out_dir, {});
     if (*rbjson) {
-      std::FILE* f = std::fopen(files.json.c_str(), "r");
-      std::string text;
-      if (f != nullptr) {
-        char buf[4096];
-        std::size_t n = 0;
-        while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) text.append(buf, n);
-        std::fclose(f);
-      }
-      std::fputs(text.c_str(), stdout);
+      std::fputs(files.json_text.c_str(), stdout);
     } else {
       fmt::print("robustness: {} runs ({} run now, {} already done, {} failed), {:.1f} s\n", ran.tasks, ran.ran,
                  ran.skipped, ran.failed, ran.wall_s);

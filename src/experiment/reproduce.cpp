@@ -205,7 +205,7 @@ RunRecord execute(const RunJob& job, const ReproduceOptions& o, const Experiment
   rec.plant_nonfinite = out.plant_nonfinite;
   const auto [from_s, to_s] = evaluated_window(job.experiment, p);
   rec.tracking = tracking_metrics(rows, from_s, to_s);
-  rec.desired_range_deg = desired_range_deg(rows, from_s, to_s);
+  rec.desired_range_deg = rec.tracking.desired_range_deg;  // over the same rows and window
   const double chat_from = job.experiment == Experiment::kStep ? std::max(from_s, to_s - 5.0) : from_s;
   rec.chattering = chattering_index(rows, chat_from, to_s, p.chattering_cutoff_hz);
   if (job.experiment == Experiment::kStep) rec.step = step_result(rows, p);

@@ -52,7 +52,6 @@ RobustnessResult robustness_of(const StudyTable& table) {
   r.study = spec.name;
   r.tasks = table.tasks.size();
   r.with_results = table.rows.size();
-  std::map<std::string, const StudyRow*> row_of_task;
   std::vector<const StudyRow*> rows(table.tasks.size(), nullptr);
   for (const auto& row : table.rows) rows[row.task] = &row;
 
@@ -200,7 +199,8 @@ RobustnessFiles write_robustness(const RobustnessResult& r, const std::string& d
     j["controllers"][c.controller] = jc;
   }
   out.json = (d / "robustness.json").string();
-  write_file(out.json, j.dump(2) + "\n");
+  out.json_text = j.dump(2) + "\n";
+  write_file(out.json, out.json_text);
 
   // ---- figures/robustness.png: a histogram of each figure, the controllers overlaid
   std::string script = fmt::format(

@@ -54,6 +54,7 @@ RobustnessResult robustness_of(const StudyTable& table);
 
 struct RobustnessFiles {
   std::string page, json;
+  std::string json_text;              ///< robustness.json's content
   std::vector<std::string> figures;   ///< relative to DIR
   std::vector<std::string> warnings;
 };
