@@ -6,6 +6,7 @@
 #include <signal.h>
 #include <cstdlib>
 #include <csignal>
+#include <cstdio>
 
 #include <chrono>
 #include <nlohmann/json.hpp>
@@ -107,6 +108,26 @@ struct ServeSim {
   }
 };
 
+// Runs `command BACKEND` against a fresh `serve-sim BOX_ARGS` and returns what it printed (the endpoint in *endpoint).
+// A stall of the machine itself, a loop period over the supervisor's 50 ms stall limit (a loaded 2-core CI machine
+// once held the session's loop for 73 ms), is the supervisor doing its job, not the link failing: such a run is
+// tried once more, with a new box, and said so. Any other end, or a second stall, is what the test sees.
+ShellResult run_against_box(const std::string& box_args, const std::string& command, std::string* endpoint) {
+  ShellResult r;
+  for (int attempt = 0; attempt < 2; ++attempt) {
+    {
+      ServeSim box(box_args);
+      if (box.endpoint.empty()) return {-1, "serve-sim gave no endpoint: " + box.first};
+      *endpoint = box.endpoint;
+      r = run_shell(command + " --backend " + box.endpoint);
+    }
+    const auto j = nlohmann::json::parse(r.out, nullptr, false);
+    if (r.code != 1 || j.is_discarded() || j.value("rule", "") != "loop-overrun") break;
+    std::fprintf(stderr, "the machine stalled the loop (%s): once more\n", j.value("detail", "").c_str());
+  }
+  return r;
+}
+
 // The same session against `softankle serve-sim` over udp (in real time, both at a real-time priority where the
 // machine grants it; the comm watchdog at its widest, 20 ms, so that a loaded CI machine does not stop it).
 TEST(SessionCli, ASessionRunsAgainstServeSimOverUdp) {
@@ -124,14 +145,9 @@ TEST(SessionCli, ASessionRunsAgainstServeSimOverUdp) {
     std::fclose(f);
   }
   std::string endpoint;
-  ShellResult r;
-  {
-    ServeSim box("--duration-s 300");
-    ASSERT_FALSE(box.endpoint.empty()) << box.first;
-    endpoint = box.endpoint;
-    r = run_shell(kCli + " session run " + protocol + " --patient U1 --backend " + endpoint +
-                  " --comm-timeout-ms 20 --json" + data);
-  }
+  const ShellResult r = run_against_box(
+      "--duration-s 300", kCli + " session run " + protocol + " --patient U1 --comm-timeout-ms 20 --json" + data,
+      &endpoint);
   ASSERT_EQ(r.code, 0) << r.out;
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["status"], "completed") << r.out;
@@ -150,13 +166,10 @@ TEST(SessionCli, ARomAssessmentRunsAgainstServeSimOverUdp) {
   Data d;
   const std::string data = " --data " + d.dir.string();
   ASSERT_EQ(run_shell(kCli + " patient add --code U2 --side right --mass-kg 70 --height-m 1.7" + data).code, 0);
-  ShellResult r;
-  {
-    ServeSim box("--duration-s 300 --scenario " + std::string(SOFTANKLE_SOURCE_DIR) + "/scenarios/sine-subject-1.yaml");
-    ASSERT_FALSE(box.endpoint.empty()) << box.first;
-    r = run_shell(kCli + " assess rom --patient U2 --backend " + box.endpoint +
-                  " --speed-deg-s 10 --comm-timeout-ms 20 --json" + data);
-  }
+  std::string endpoint;
+  const ShellResult r =
+      run_against_box("--duration-s 300 --scenario " + std::string(SOFTANKLE_SOURCE_DIR) + "/scenarios/sine-subject-1.yaml",
+                      kCli + " assess rom --patient U2 --speed-deg-s 10 --comm-timeout-ms 20 --json" + data, &endpoint);
   ASSERT_EQ(r.code, 0) << r.out;
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["status"], "completed") << r.out;
