@@ -43,6 +43,8 @@ pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib>=0.11)
 find_package(NLopt REQUIRED)
 # Boost's header-only Random (Debian: libboost-dev) for a study's Sobol sample (boost/random/sobol.hpp).
 find_package(Boost 1.71 REQUIRED)
+# Ceres Solver (Debian: libceres-dev) for `softankle identify`'s nonlinear least squares (docs/identification.md).
+find_package(Ceres 2 REQUIRED)
 
 add_library(softankle_warnings INTERFACE)
 target_compile_options(softankle_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion
@@ -99,7 +101,7 @@ target_link_libraries(softankle_control PRIVATE fmt::fmt)
 target_link_libraries(softankle_runtime PRIVATE nlohmann_json::nlohmann_json fmt::fmt PkgConfig::SODIUM)
 target_link_libraries(softankle_config PRIVATE yaml-cpp fmt::fmt)
 target_link_libraries(softankle_experiment PRIVATE nlohmann_json::nlohmann_json fmt::fmt PkgConfig::FFTW SQLiteCpp
-                                                   NLopt::nlopt Boost::headers)
+                                                   NLopt::nlopt Boost::headers Ceres::ceres)
 target_link_libraries(softankle_session PRIVATE SQLiteCpp nlohmann_json::nlohmann_json fmt::fmt)
 target_link_libraries(softankle_console PRIVATE PkgConfig::HTTPLIB nlohmann_json::nlohmann_json fmt::fmt)
 # The whole library: softankle::softankle.

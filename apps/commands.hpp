@@ -41,5 +41,6 @@ void add_session_commands(CLI::App& app, Registry& reg);    ///< patient add/lis
 void add_console_command(CLI::App& app, Registry& reg);     ///< console (the therapist's console)
 void add_study_commands(CLI::App& app, Registry& reg);      ///< study run/collect/report, robustness
 void add_tune_commands(CLI::App& app, Registry& reg);       ///< tune
+void add_identify_commands(CLI::App& app, Registry& reg);   ///< identify
 
 }  // namespace softankle::apps

@@ -11,7 +11,7 @@ PACKAGES=(
   libcpp-httplib-dev chromium chromium-driver python3-selenium python3-pytest
   python3-dev pybind11-dev python3-numpy python3-matplotlib python3-yaml python3-mypy
   slurm-wlm munge
-  libnlopt-cxx-dev libboost-dev
+  libnlopt-cxx-dev libboost-dev libceres-dev
   gnuplot-nox
   clang libclang-rt-14-dev
 )

@@ -13,7 +13,8 @@ set(SOFTANKLE_THREADED_TEST_SOURCES
     experiment/reproduce_test.cpp
     session/session_test.cpp
     console/console_test.cpp
-    experiment/study_test.cpp)
+    experiment/study_test.cpp
+    experiment/identify_test.cpp)
 if(SOFTANKLE_TSAN)
   list(TRANSFORM SOFTANKLE_THREADED_TEST_SOURCES PREPEND ${CMAKE_CURRENT_SOURCE_DIR}/)
   set(SOFTANKLE_TEST_SOURCES ${SOFTANKLE_THREADED_TEST_SOURCES})
@@ -37,10 +38,17 @@ set(SOFTANKLE_REALTIME_TESTS
 # console tests whose assertions need a session to keep its 1 kHz for seconds (no comm-watchdog stop) run in the
 # release and ASan passes only (the TSan pass once saw one aborted by the watchdog); the other console tests, which
 # exercise the same threads, stay in it.
-set(SOFTANKLE_TSAN_SLOW_TESTS "Console.ASessionWhosePageNeverComesBackIsStopped:Console.ALostPage*")
+# The identification's recovery over ten seeds (about 30 s of single-threaded fitting in the release build) runs in
+# the release pass only: the sanitizer passes run the same fit and predictor in the other Identify tests; its
+# command-line run is left out of TSan too (the threaded fit, one thread against two, stays in the pass).
+set(SOFTANKLE_SANITIZER_SLOW_TESTS "Identify.RecoversTheSimulatedRobotsValvesOverTenSeeds")
+set(SOFTANKLE_TSAN_SLOW_TESTS
+    "Console.ASessionWhosePageNeverComesBackIsStopped:Console.ALostPage*:${SOFTANKLE_SANITIZER_SLOW_TESTS}:Identify.TheFilesLoad*")
 set(unfiltered "-${SOFTANKLE_REALTIME_TESTS}")
 if(SOFTANKLE_TSAN)
   set(unfiltered "-${SOFTANKLE_REALTIME_TESTS}:${SOFTANKLE_TSAN_SLOW_TESTS}")
+elseif(SOFTANKLE_SANITIZE)
+  set(unfiltered "-${SOFTANKLE_REALTIME_TESTS}:${SOFTANKLE_SANITIZER_SLOW_TESTS}")
 endif()
 gtest_discover_tests(softankle_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "${unfiltered}"
                      PROPERTIES TIMEOUT 600)

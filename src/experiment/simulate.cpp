@@ -115,6 +115,26 @@ SimulateOutcome simulate(const sim::Scenario& scenario_in, const SimulateRequest
                 {"valve_time_constant_scale", out.setup.truth.valve.time_constant_scale},
                 {"com_offset_m", vec_json(out.setup.offsets.com_offset)},
                 {"unmodelled_effects", out.setup.offsets.unmodelled_effects}};
+  {
+    // The plant's valves as they are (for `softankle identify`'s truth): the time constants with their scale, the
+    // catalogue errors only when the plant has them, and each valve's seeded repeatability offset.
+    const auto& pc = robot.plant().config().robot;
+    const auto& v = pc.valve;
+    const bool acc = pc.effects.valve_accuracy;
+    nlohmann::json tv;
+    for (std::size_t b = 0; b < v.table_pressure_pa.size(); ++b) {
+      tv["table_pressure_bar"].push_back(v.table_pressure_pa[b] * 1e-5);
+      tv["time_constant_s"].push_back(v.time_constant_s[b] * v.time_constant_scale);
+      tv["dead_time_s"].push_back(v.dead_time_s[b]);
+    }
+    tv["pressure_at_min_bar"] = v.pressure_at_min_pa * 1e-5;
+    tv["pressure_at_max_bar"] = v.pressure_at_max_pa * 1e-5;
+    tv["linearity_fs"] = acc ? v.linearity_fs : 0.0;
+    tv["hysteresis_fs"] = acc ? v.hysteresis_fs : 0.0;
+    const auto& r = robot.plant().state().repeat_offset_fs;
+    tv["repeat_offset_fs"] = acc ? nlohmann::json::array({r[0], r[1], r[2]}) : nlohmann::json::array({0.0, 0.0, 0.0});
+    j["truth"]["valve"] = tv;
+  }
   if (out.setup.subject) {
     const auto& s = *out.setup.subject;
     j["subject"] = {{"id", s.id},

@@ -67,4 +67,11 @@ double valve_accuracy_error(const ValveParams& v, double commanded_pa, double re
   return p > 0.0 ? p : 0.0;
 }
 
+double valve_regulated_command(const ValveParams& v, double commanded_pa, double repeat_offset_fs,
+                               double last_command_pa, int* direction) noexcept {
+  if (commanded_pa > last_command_pa) *direction = 1;
+  if (commanded_pa < last_command_pa) *direction = -1;
+  return valve_accuracy_error(v, commanded_pa, repeat_offset_fs, *direction);
+}
+
 }  // namespace softankle::model

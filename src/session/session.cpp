@@ -20,47 +20,6 @@ namespace fs = std::filesystem;
 
 // ---- the log ----------------------------------------------------------------------------------------------------
 
-std::vector<std::vector<double>> read_log_columns(const std::string& path, const std::vector<std::string>& names) {
-  std::ifstream in(path);
-  if (!in) throw Error(Problem{path, "", "", "", 0, "cannot read the session's log"});
-  std::string line;
-  if (!std::getline(in, line)) throw Error(Problem{path, "", "", "", 1, "the log has no header"});
-  std::vector<std::string> header;
-  {
-    std::stringstream ss(line);
-    std::string cell;
-    while (std::getline(ss, cell, ',')) header.push_back(cell);
-  }
-  std::vector<std::size_t> idx;
-  for (const std::string& n : names) {
-    const auto it = std::find(header.begin(), header.end(), n);
-    if (it == header.end()) throw Error(Problem{path, n, "", "a column of the log", 1, "missing column"});
-    idx.push_back(static_cast<std::size_t>(it - header.begin()));
-  }
-  std::vector<std::vector<double>> cols(names.size());
-  std::vector<std::string> cells;
-  while (std::getline(in, line)) {
-    cells.clear();
-    std::size_t start = 0;
-    for (;;) {
-      const std::size_t c = line.find(',', start);
-      cells.push_back(line.substr(start, c == std::string::npos ? std::string::npos : c - start));
-      if (c == std::string::npos) break;
-      start = c + 1;
-    }
-    if (cells.size() != header.size()) continue;  // a last line cut by a crash
-    bool ok = true;
-    std::vector<double> row(names.size());
-    for (std::size_t k = 0; k < idx.size() && ok; ++k) {
-      char* end = nullptr;
-      row[k] = std::strtod(cells[idx[k]].c_str(), &end);
-      ok = end != cells[idx[k]].c_str();
-    }
-    if (!ok) continue;
-    for (std::size_t k = 0; k < idx.size(); ++k) cols[k].push_back(row[k]);
-  }
-  return cols;
-}
 
 SessionMetrics session_metrics(const std::string& log_csv, const ExercisePlan& plan, double approach_s, Side side) {
   SessionMetrics m;

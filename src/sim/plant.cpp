@@ -325,9 +325,8 @@ void Plant::step(const ValveCommand& cmd) noexcept {
     } else if (!cmd.vent && std::isfinite(cmd.voltage_v[i])) {
       pc = model::valve_pressure_from_voltage(rp.valve, cmd.voltage_v[i]);
       if (rp.effects.valve_accuracy) {
-        if (pc > state_.last_command_pa[i]) state_.valve_direction[iu] = 1;
-        if (pc < state_.last_command_pa[i]) state_.valve_direction[iu] = -1;
-        pc = model::valve_accuracy_error(rp.valve, pc, state_.repeat_offset_fs[i], state_.valve_direction[iu]);
+        pc = model::valve_regulated_command(rp.valve, pc, state_.repeat_offset_fs[i], state_.last_command_pa[i],
+                                            &state_.valve_direction[iu]);
       }
     }
     if (!state_.faults.valve_stuck[iu]) state_.last_command_pa[i] = pc;

@@ -96,4 +96,13 @@ double valve_full_scale(const ValveParams& v) noexcept;
 double valve_accuracy_error(const ValveParams& v, double commanded_pa, double repeat_offset_fs,
                             int direction) noexcept;
 
+/// What the plant's regulator regulates to for a command `commanded_pa` (plant only; `softankle identify` predicts
+/// with the same): the hysteresis direction is set by the command against `last_command_pa`, the last pressure the
+/// plant regulated to, after its errors (rising +1, falling -1, kept when equal), then valve_accuracy_error with it.
+/// A known defect (docs/identification.md, "The regulator's hysteresis direction"): comparing with the value after
+/// the errors, a constant command takes the direction of its own error (|error| > half the band) instead of the one
+/// it was approached from, and where the error is near half the band the direction chatters. Updates *direction.
+double valve_regulated_command(const ValveParams& v, double commanded_pa, double repeat_offset_fs,
+                               double last_command_pa, int* direction) noexcept;
+
 }  // namespace softankle::model

@@ -145,4 +145,8 @@ std::string log_csv_line(const LogRecord& r);
 /// *error (optional) saying what failed.
 bool write_records_csv(const std::string& path, std::span<const LogRecord> records, std::string* error = nullptr);
 
+/// Columns of a log CSV by name (every row that has all of them parsed; a truncated last line, a crash's, is skipped).
+/// Throws Error when the file cannot be read or a column is missing (the file and the column named).
+std::vector<std::vector<double>> read_log_columns(const std::string& path, const std::vector<std::string>& names);
+
 }  // namespace softankle::runtime

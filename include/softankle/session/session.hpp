@@ -12,6 +12,7 @@
 #include <string>
 
 #include "softankle/experiment/run.hpp"
+#include "softankle/runtime/record.hpp"
 #include "softankle/session/database.hpp"
 #include "softankle/session/exercise.hpp"
 
@@ -82,8 +83,7 @@ SessionOutcome run_session(const SessionRequest& request, const SessionHooks& ho
 /// The metrics of a session's log (the crash-safe CSV), for the plan it ran.
 SessionMetrics session_metrics(const std::string& log_csv, const ExercisePlan& plan, double approach_s, Side side);
 
-/// Columns of a log CSV by name (every row that has all of them parsed; a truncated last line is skipped). Throws
-/// Error when the file cannot be read or a column is missing.
-std::vector<std::vector<double>> read_log_columns(const std::string& path, const std::vector<std::string>& names);
+/// runtime::read_log_columns (runtime/record.hpp), for the session's callers.
+using runtime::read_log_columns;
 
 }  // namespace softankle::session
