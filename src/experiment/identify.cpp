@@ -251,7 +251,21 @@ ValveLog read_valve_log(const std::string& log_csv) {
     }
   }
   const std::size_t n = log.size();
-  if (n < 2) throw Error(Problem{log_csv, "", "", "at least 1 s of a log", 0, "the log has no rows"});
+  if (n < 2) throw Error(Problem{log_csv, "", "", "at least 1 s of a log", 0, "the log has fewer than two rows"});
+  // The values a fit can use: finite commands and pressures within the regulators' reach.
+  for (std::size_t i = 0; i < 3; ++i) {
+    for (std::size_t k = 0; k < n; ++k) {
+      const double u = log.voltage_v[i][k], p = log.pressure_bar[i][k];
+      if (!(std::isfinite(u) && u >= -1.0 && u <= 20.0)) {
+        throw Error(Problem{log_csv, fmt::format("u{}_V", i + 1), fmt::format("{}", u), "a command in [-1, 20] V",
+                            static_cast<int>(k + 2)});
+      }
+      if (!(std::isfinite(p) && p >= -1.0 && p <= 20.0)) {
+        throw Error(Problem{log_csv, fmt::format("p{}_bar", i + 1), fmt::format("{}", p), "a pressure in [-1, 20] bar",
+                            static_cast<int>(k + 2)});
+      }
+    }
+  }
   std::vector<double> dt(n - 1);
   for (std::size_t k = 1; k < n; ++k) dt[k - 1] = log.t_s[k] - log.t_s[k - 1];
   std::vector<double> sorted = dt;

@@ -221,6 +221,16 @@ TEST(Identify, BadInputIsNamed) {
   ASSERT_FALSE(probs.empty());
   EXPECT_EQ(probs[0].key, "p3_bar");
   EXPECT_EQ(probs[0].file, bad.string());
+  // A measurement that is not one (NaN, or out of any regulator's reach): the row and the column.
+  test::write_text(bad.string(), "t_s,vent,u1_V,u2_V,u3_V,p1_bar,p2_bar,p3_bar\n0,0,1,1,1,2,2,2\n0.001,0,1,1,1,2,nan,2\n");
+  probs = test::problems_of([&] { (void)read_valve_log(bad.string()); });
+  ASSERT_FALSE(probs.empty());
+  EXPECT_EQ(probs[0].key, "p2_bar");
+  EXPECT_EQ(probs[0].line, 3);
+  test::write_text(bad.string(), "t_s,vent,u1_V,u2_V,u3_V,p1_bar,p2_bar,p3_bar\n0,0,1,1e308,1,2,2,2\n0.001,0,1,1,1,2,2,2\n");
+  probs = test::problems_of([&] { (void)read_valve_log(bad.string()); });
+  ASSERT_FALSE(probs.empty());
+  EXPECT_EQ(probs[0].key, "u2_V");
   // Too short, and a gap.
   std::string text = "t_s,vent,u1_V,u2_V,u3_V,p1_bar,p2_bar,p3_bar\n";
   for (int k = 0; k < 500; ++k) text += fmt::format("{:.3f},0,1,1,1,2,2,2\n", k * 0.001);
