@@ -40,10 +40,11 @@ set(SOFTANKLE_REALTIME_TESTS
 # exercise the same threads, stay in it.
 # The identification's recovery over ten seeds (about 30 s of single-threaded fitting in the release build) runs in
 # the release pass only: the sanitizer passes run the same fit and predictor in the other Identify tests; its
-# command-line run is left out of TSan too (the threaded fit, one thread against two, stays in the pass).
+# command-line run and the single-threaded flagging are left out of TSan too (the threaded fit, one thread against
+# two, stays in the pass).
 set(SOFTANKLE_SANITIZER_SLOW_TESTS "Identify.RecoversTheSimulatedRobotsValvesOverTenSeeds")
 set(SOFTANKLE_TSAN_SLOW_TESTS
-    "Console.ASessionWhosePageNeverComesBackIsStopped:Console.ALostPage*:${SOFTANKLE_SANITIZER_SLOW_TESTS}:Identify.TheFilesLoad*")
+    "Console.ASessionWhosePageNeverComesBackIsStopped:Console.ALostPage*:${SOFTANKLE_SANITIZER_SLOW_TESTS}:Identify.TheFilesLoad*:Identify.WhatTheLogs*")
 set(unfiltered "-${SOFTANKLE_REALTIME_TESTS}")
 if(SOFTANKLE_TSAN)
   set(unfiltered "-${SOFTANKLE_REALTIME_TESTS}:${SOFTANKLE_TSAN_SLOW_TESTS}")

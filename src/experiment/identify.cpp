@@ -138,22 +138,61 @@ struct Segment {
   std::size_t rows() const { return count > skip ? count - skip : 0; }
 };
 
-struct SegmentCost {
-  Segment seg;
-  const ValveModel* base;
-  bool operator()(double const* const* p, double* residuals) const {
-    const ValveModel m = apply(*base, p[0], offsets(p[1][0]).data());
-    std::vector<double> pred(seg.count);
-    predict_one(*seg.log, m, seg.valve, seg.count, pred.data());
-    const auto& y = seg.log->pressure_bar[static_cast<std::size_t>(seg.valve)];
-    for (std::size_t k = seg.skip; k < seg.count; ++k) residuals[k - seg.skip] = y[k] - pred[k];
-    return true;
+// The whole fit as one residual block for Ceres: the residuals of every valve of every log, and their Jacobian by
+// forward differences with threads over the parameters (each column by one thread, the same arithmetic on any
+// number of them: the fit is the same bit for bit on one core or many; Ceres itself runs on one thread).
+class ValveFitCost final : public ceres::CostFunction {
+ public:
+  /// The residuals at theta; with only_valve >= 0 the other valves' rows copied from *same.
+  using Residuals = std::function<std::vector<double>(const double* theta, int only_valve, const std::vector<double>* same)>;
+  ValveFitCost(int rows, Residuals f, std::array<bool, kParams> held, std::vector<double> steps, int threads)
+      : f_(std::move(f)), held_(held), steps_(std::move(steps)), threads_(std::max(1, threads)) {
+    set_num_residuals(rows);
+    mutable_parameter_block_sizes()->push_back(kParams);
   }
-  std::array<double, 3> offsets(double mine) const {
-    std::array<double, 3> o{0.0, 0.0, 0.0};
-    o[static_cast<std::size_t>(seg.valve)] = mine;
-    return o;
+  bool Evaluate(double const* const* p, double* residuals, double** jacobians) const override {
+    const std::vector<double> r0 = f_(p[0], -1, nullptr);
+    const auto rows = static_cast<std::size_t>(num_residuals());
+    for (std::size_t k = 0; k < rows; ++k) {
+      if (!std::isfinite(r0[k])) return false;
+      residuals[k] = r0[k];
+    }
+    if (jacobians == nullptr || jacobians[0] == nullptr) return true;
+    double* J = jacobians[0];
+    bool ok = true;
+    std::vector<std::thread> pool;
+    std::vector<char> good(kParams, 1);
+    for (int t = 0; t < threads_; ++t) {
+      pool.emplace_back([&, t] {
+        for (int j = t; j < kParams; j += threads_) {
+          const auto ju = static_cast<std::size_t>(j);
+          if (held_[ju]) {
+            for (std::size_t k = 0; k < rows; ++k) J[k * kParams + ju] = 0.0;
+            continue;
+          }
+          std::array<double, kParams> th{};
+          std::copy_n(p[0], kParams, th.begin());
+          const double h = std::max(steps_[ju], 1e-6 * std::abs(th[ju]));
+          th[ju] += h;
+          const std::vector<double> r = f_(th.data(), j < kShared ? -1 : j - kShared, &r0);
+          for (std::size_t k = 0; k < rows; ++k) {
+            const double d = (r[k] - r0[k]) / h;
+            if (!std::isfinite(d)) good[ju] = 0;
+            J[k * kParams + ju] = d;
+          }
+        }
+      });
+    }
+    for (auto& th : pool) th.join();
+    for (char g : good) ok = ok && g != 0;
+    return ok;
   }
+
+ private:
+  Residuals f_;
+  std::array<bool, kParams> held_;
+  std::vector<double> steps_;
+  int threads_;
 };
 
 struct Truth {
@@ -401,13 +440,22 @@ IdentifyResult identify(const IdentifyRequest& req) {
 
   // The Jacobian of every fit residual by finite differences (threads over the parameters): forward for the
   // excitation before the fit, central for the covariance after it.
+  // The fit's residuals for (sh, off); with only_valve >= 0, the other valves' rows are taken from *same (a
+  // regulator's offset moves its own valve's pressures only).
   auto residual_vector = [&](const std::array<double, kShared>& sh, const std::array<double, 3>& off,
-                             const std::vector<Segment>& segs) {
+                             const std::vector<Segment>& segs, int only_valve = -1,
+                             const std::vector<double>* same = nullptr) {
     std::vector<double> r;
     r.reserve(rows);
+    const ValveModel m = apply(base, sh.data(), off.data());
+    std::vector<double> pred;
     for (const auto& s : segs) {
-      const ValveModel m = apply(base, sh.data(), off.data());
-      std::vector<double> pred(s.count);
+      if (only_valve >= 0 && s.valve != only_valve && same != nullptr) {
+        r.insert(r.end(), same->begin() + static_cast<std::ptrdiff_t>(r.size()),
+                 same->begin() + static_cast<std::ptrdiff_t>(r.size() + s.rows()));
+        continue;
+      }
+      pred.resize(s.count);
       predict_one(*s.log, m, s.valve, s.count, pred.data());
       const auto& y = s.log->pressure_bar[static_cast<std::size_t>(s.valve)];
       for (std::size_t k = s.skip; k < s.count; ++k) r.push_back(y[k] - pred[k]);
@@ -433,7 +481,8 @@ IdentifyResult identify(const IdentifyRequest& req) {
             op[static_cast<std::size_t>(j - kShared)] += hstep;
             om[static_cast<std::size_t>(j - kShared)] -= hstep;
           }
-          const auto rp = residual_vector(sp, op, fit);
+          const int only = j < kShared ? -1 : j - kShared;
+          const auto rp = residual_vector(sp, op, fit, only, central ? nullptr : &r0);
           const auto rm = central ? residual_vector(sm, om, fit) : r0;
           // d(prediction)/d(theta) = -d(residual)/d(theta)
           const double span = central ? 2.0 * hstep : hstep;
@@ -469,7 +518,7 @@ IdentifyResult identify(const IdentifyRequest& req) {
     }
   }
 
-  // 2. The fit: Levenberg-Marquardt (Ceres), within the bounds, forward differences. 3. The covariance. A knot the
+  // 2. The fit: Levenberg-Marquardt (Ceres), within the bounds, forward differences (ValveFitCost). 3. The covariance. A knot the
   // fit leaves without an identification (not excited at the fitted values, collinear with others, or an interval
   // wider than its catalogue magnitude), and any parameter not excited at the fitted values, goes back to the robot
   // file's value and the rest is fitted again (at most twice): robot.yaml holds no table value the logs did not
@@ -487,33 +536,32 @@ IdentifyResult identify(const IdentifyRequest& req) {
       }
     }
     {
+      std::array<double, kParams> theta{};
+      std::copy_n(shared.begin(), kShared, theta.begin());
+      std::copy_n(offsets.begin(), 3, theta.begin() + kShared);
+      std::vector<double> steps;
+      for (const auto& pi : info) steps.push_back(pi.step);
       ceres::Problem problem;
-      for (const auto& seg : fit) {
-        auto* cost = new ceres::DynamicNumericDiffCostFunction<SegmentCost, ceres::FORWARD>(new SegmentCost{seg, &base});
-        cost->AddParameterBlock(kShared);
-        cost->AddParameterBlock(1);
-        cost->SetNumResiduals(static_cast<int>(seg.rows()));
-        problem.AddResidualBlock(cost, nullptr, shared.data(), &offsets[static_cast<std::size_t>(seg.valve)]);
-      }
+      problem.AddResidualBlock(
+          new ValveFitCost(static_cast<int>(rows),
+                           [&](const double* th, int only_valve, const std::vector<double>* same) {
+                             std::array<double, kShared> sh{};
+                             std::array<double, 3> off{};
+                             std::copy_n(th, kShared, sh.begin());
+                             std::copy_n(th + kShared, 3, off.begin());
+                             return residual_vector(sh, off, fit, only_valve, same);
+                           },
+                           held, steps, threads),
+          nullptr, theta.data());
       std::vector<int> constant;
-      for (int j = 0; j < kShared; ++j) {
+      for (int j = 0; j < kParams; ++j) {
         if (held[static_cast<std::size_t>(j)]) constant.push_back(j);
       }
-      if (static_cast<int>(constant.size()) == kShared) {
-        problem.SetParameterBlockConstant(shared.data());
-      } else if (!constant.empty()) {
-        problem.SetManifold(shared.data(), new ceres::SubsetManifold(kShared, constant));
-      }
+      if (!constant.empty()) problem.SetManifold(theta.data(), new ceres::SubsetManifold(kParams, constant));
       for (int j = 0; j < kParams; ++j) {
-        const auto& pi = info[static_cast<std::size_t>(j)];
-        double* block = j < kShared ? shared.data() : &offsets[static_cast<std::size_t>(j - kShared)];
-        const int idx = j < kShared ? j : 0;
-        if (j >= kShared && held[static_cast<std::size_t>(j)]) {
-          problem.SetParameterBlockConstant(block);
-          continue;
-        }
-        problem.SetParameterLowerBound(block, idx, pi.lo);
-        problem.SetParameterUpperBound(block, idx, pi.hi);
+        if (held[static_cast<std::size_t>(j)]) continue;
+        problem.SetParameterLowerBound(theta.data(), j, info[static_cast<std::size_t>(j)].lo);
+        problem.SetParameterUpperBound(theta.data(), j, info[static_cast<std::size_t>(j)].hi);
       }
       struct Progress : ceres::IterationCallback {
         const IdentifyRequest* req;
@@ -525,7 +573,7 @@ IdentifyResult identify(const IdentifyRequest& req) {
       progress.req = &req;
       ceres::Solver::Options o;
       o.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
-      o.num_threads = threads;
+      o.num_threads = 1;  // the threads are the cost's (ValveFitCost)
       o.max_num_iterations = 60;
       o.function_tolerance = 1e-7;  // of the cost: a change in chi-square of about 0.01, far below one
       o.gradient_tolerance = 1e-14;
@@ -534,6 +582,8 @@ IdentifyResult identify(const IdentifyRequest& req) {
       o.callbacks.push_back(&progress);
       ceres::Solver::Summary summary;
       ceres::Solve(o, &problem, &summary);
+      std::copy_n(theta.begin(), kShared, shared.begin());
+      std::copy_n(theta.begin() + kShared, 3, offsets.begin());
       res.iterations += static_cast<int>(summary.iterations.size());
       res.termination = ceres::TerminationTypeToString(summary.termination_type);
       if (summary.termination_type == ceres::FAILURE) {

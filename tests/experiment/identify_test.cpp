@@ -136,7 +136,7 @@ TEST(Identify, RecoversTheSimulatedRobotsValvesOverTenSeeds) {
   EXPECT_GE(inside, static_cast<int>(std::ceil(0.9 * counted)));
 }
 
-TEST(Identify, WhatTheLogsCannotSeparateIsFlaggedAndTheResultIsTheSameOnTwoThreads) {
+TEST(Identify, WhatTheLogsDoNotExciteIsFlaggedAndLeftAtTheRobotFilesValue) {
   TempDir d("softankle-identify");
   // The PRBS alone: +-0.2 bar about 3 and 3.66 bar. The knots at 1, 5 and 6 bar are (nearly) not excited: each is
   // flagged with why, and left at the robot file's value.
@@ -154,6 +154,17 @@ TEST(Identify, WhatTheLogsCannotSeparateIsFlaggedAndTheResultIsTheSameOnTwoThrea
   // The knots at 3 bar, which it does excite, are found.
   EXPECT_TRUE(param(one, "valve.time_constant_s[2]").identifiable);
   EXPECT_TRUE(param(one, "valve.dead_time_s[2]").identifiable);
+}
+
+// The threads share nothing a result depends on: one thread and two give the same fit, bit for bit (the first 10 %
+// of the PRBS fitted, to keep the ThreadSanitizer pass short).
+TEST(Identify, TheFitIsTheSameOnOneThreadAndOnTwo) {
+  TempDir d("softankle-identify");
+  IdentifyRequest req;
+  req.logs = {protocol_log(d, "valve-prbs", 4)};
+  req.holdout_fraction = 0.9;
+  req.threads = 1;
+  const IdentifyResult one = identify(req);
   req.threads = 2;
   const IdentifyResult two = identify(req);
   ASSERT_EQ(one.parameters.size(), two.parameters.size());
