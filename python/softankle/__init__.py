@@ -29,6 +29,7 @@ __all__ = [
     "coriolis", "gravity", "forward_dynamics", "energy", "Pose", "FkResult", "Measurements", "Reference",
     "ControlOutput", "Controller", "make_controller", "SimRobot", "simulate", "SimulateResult", "reproduce",
     "RobotParams", "TruthOffsets", "SubjectsConfig", "Scenario", "ControllerConfig", "read_log", "session", "sweep", "study",
+    "identify",
 ]
 
 Error = _c.Error
@@ -457,6 +458,20 @@ def study(file: PathLike, out_dir: PathLike, jobs: int = 0, overwrite: bool = Fa
             table[name] = cells
     out["table"] = table
     return out
+
+
+def identify(logs: Union[PathLike, Sequence[PathLike]], validate: Sequence[PathLike] = (), model: str = "valve",
+             robot: Optional[PathLike] = None, holdout: float = 0.3, jobs: int = 0,
+             out_dir: Optional[PathLike] = None, overwrite: bool = False) -> Dict[str, Any]:
+    """`softankle identify` (docs/identification.md): the model's valves fitted to logs of the identification
+    protocols; returns identification.json's content ({"parameters": {NAME: {"value", "stderr", "ci95",
+    "identifiable", "truth"?, ...}}, "validation": {...}, "fit": {...}, "warnings": [...]}). With `out_dir` the files
+    (report.md, robot.yaml, truth.yaml, valve.png) are written there too. Releases the GIL."""
+    if isinstance(logs, (str, os.PathLike)):
+        logs = [logs]
+    return json.loads(_c.identify([os.fspath(p) for p in logs], [os.fspath(p) for p in validate], model,
+                                  "" if robot is None else os.fspath(robot), float(holdout), int(jobs),
+                                  "" if out_dir is None else os.fspath(out_dir), bool(overwrite)))
 
 
 # ---- logs -------------------------------------------------------------------------------------------------------

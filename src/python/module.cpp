@@ -33,6 +33,7 @@
 #include "softankle/experiment/report.hpp"
 #include "softankle/experiment/reproduce.hpp"
 #include "softankle/experiment/simulate.hpp"
+#include "softankle/experiment/identify.hpp"
 #include "softankle/experiment/study.hpp"
 #include "softankle/model/dynamics.hpp"
 #include "softankle/model/kinematics.hpp"
@@ -580,7 +581,12 @@ PYBIND11_MODULE(_softankle, m) {
       }, "the muscles' relaxed length [m]")
       .def_property_readonly("supply_pressure_pa", [](const model::RobotParams& r) {
         return r.valve.supply_pressure_pa;
-      }, "the supply pressure [Pa]");
+      }, "the supply pressure [Pa]")
+      .def_property_readonly("valve_time_constants_s", [](const model::RobotParams& r) {
+        std::vector<double> t;
+        for (double x : r.valve.time_constant_s) t.push_back(x * r.valve.time_constant_scale);
+        return t;
+      }, "the valves' time constants at the table's pressures, with time_constant_scale [s]");
   py::class_<model::TruthOffsets>(m, "TruthOffsets", "how the simulated robot differs from the nominal one")
       .def_readonly("mass_scale", &model::TruthOffsets::mass_scale)
       .def_readonly("muscle_force_scale", &model::TruthOffsets::muscle_force_scale)
@@ -824,6 +830,22 @@ PYBIND11_MODULE(_softankle, m) {
     d["wall_s"] = r.wall_s;
     return d;
   }, py::arg("file"), py::arg("out_dir"), py::arg("jobs"), py::arg("overwrite"));
+  m.def("identify", [](const std::vector<std::string>& logs, const std::vector<std::string>& validate,
+                       const std::string& model, const std::string& robot, double holdout, int jobs,
+                       const std::string& out_dir, bool overwrite) {
+    experiment::IdentifyRequest req;
+    req.logs = logs;
+    req.validation_logs = validate;
+    req.model = model;
+    req.robot_file = robot;
+    req.holdout_fraction = holdout;
+    req.threads = jobs;
+    py::gil_scoped_release release;
+    const experiment::IdentifyResult r = experiment::identify(req);
+    if (!out_dir.empty()) (void)experiment::write_identification(r, out_dir, overwrite);
+    return experiment::identification_json(r);
+  }, py::arg("logs"), py::arg("validate"), py::arg("model"), py::arg("robot"), py::arg("holdout"), py::arg("jobs"),
+     py::arg("out_dir"), py::arg("overwrite"));
   m.def("read_log", &read_log, py::arg("path"));
   m.def("simulate", &simulate, py::arg("scenario_path"), py::arg("scenario"), py::arg("controller"),
         py::arg("controller_file"), py::arg("controller_config"), py::arg("seed"), py::arg("overrides"),

@@ -387,3 +387,20 @@ def test_a_study_from_python_is_the_command_lines(tmp_path):
     t = got["table"]
     assert t["controller"][:2] == ["bs-smc", "bs-smc"] and t["angle_rmsd_deg[0]"].shape == (32,)
     assert sa.study(study, tmp_path / "py")["ran"] == 0  # a rerun runs nothing
+
+
+def test_identify_from_python_is_the_command_lines(tmp_path):
+    # The PRBS of the simulated robot, its first half fitted (the rest held out): the same JSON as the command's.
+    cli("simulate", ROOT / "scenarios" / "ident-valve-prbs.yaml", "--out", tmp_path / "prbs", "--quiet")
+    log = tmp_path / "prbs" / "log.csv"
+    expected = json.loads(cli("identify", log, "--holdout", 0.5, "--out", tmp_path / "cli", "--json",
+                              "--quiet").stdout)
+    got = sa.identify(log, holdout=0.5, out_dir=tmp_path / "py", jobs=2)
+    assert got["parameters"] == expected["parameters"]
+    assert got["validation"]["signals"] == expected["validation"]["signals"]
+    tc = got["parameters"]["valve.time_constant_s[2]"]
+    assert tc["identifiable"] and tc["ci95"][0] <= tc["truth"] <= tc["ci95"][1]
+    assert (tmp_path / "py" / "robot.yaml").is_file()
+    assert sa.load_robot(tmp_path / "py" / "robot.yaml").valve_time_constants_s[2] == pytest.approx(tc["value"], rel=1e-5)
+    with pytest.raises(sa.Error, match="--model"):
+        sa.identify(log, model="friction")
