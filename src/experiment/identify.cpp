@@ -265,11 +265,6 @@ std::string format_value(double x) {
 // ---- public ------------------------------------------------------------------------------------------------------
 
 ValveLog read_valve_log(const std::string& log_csv) {
-  std::ifstream in(log_csv);
-  if (!in) throw Error(Problem{log_csv, "", "", "a log.csv of simulate or run", 0, "cannot read the log"});
-  std::string header;
-  std::getline(in, header);
-  in.close();
   std::vector<std::string> names{"t_s", "vent", "u1_V", "u2_V", "u3_V", "p1_bar", "p2_bar", "p3_bar"};
   const auto cols = runtime::read_log_columns(log_csv, names);
   ValveLog log;
@@ -280,14 +275,12 @@ ValveLog read_valve_log(const std::string& log_csv) {
     log.voltage_v[i] = cols[2 + i];
     log.pressure_bar[i] = cols[5 + i];
   }
-  if (header.find("p1_true_bar") != std::string::npos) {
-    try {
-      const auto t = runtime::read_log_columns(log_csv, {"p1_true_bar", "p2_true_bar", "p3_true_bar"});
-      if (t[0].size() == log.size()) {
-        for (std::size_t i = 0; i < 3; ++i) log.true_pressure_bar[i] = t[i];
-      }
-    } catch (const Error&) {
+  try {  // the simulated robot's true pressures, when the log has them (a real robot's log has empty cells)
+    const auto t = runtime::read_log_columns(log_csv, {"p1_true_bar", "p2_true_bar", "p3_true_bar"});
+    if (t[0].size() == log.size()) {
+      for (std::size_t i = 0; i < 3; ++i) log.true_pressure_bar[i] = t[i];
     }
+  } catch (const Error&) {
   }
   const std::size_t n = log.size();
   if (n < 2) throw Error(Problem{log_csv, "", "", "at least 1 s of a log", 0, "the log has fewer than two rows"});

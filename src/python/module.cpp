@@ -466,7 +466,7 @@ std::string assess(const std::string& kind, const std::string& data_dir, const s
 py::dict read_log(const std::string& path) {
   std::string text;
   InputFileError error;
-  if (!read_input_file(path, "CSV", std::size_t{1} << 34, &text, &error)) {
+  if (!read_input_file(path, "CSV", kMaxLogFileBytes, &text, &error)) {
     throw Error(Problem{path, "", error.what, error.expected});
   }
   std::vector<std::string> header;

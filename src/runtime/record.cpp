@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "softankle/core/error.hpp"
+#include "softankle/core/input_file.hpp"
 #include "softankle/core/types.hpp"
 #include "softankle/runtime/hardware_interface.hpp"
 #include "softankle/runtime/supervisor.hpp"
@@ -248,8 +249,13 @@ bool write_records_csv(const std::string& path, std::span<const LogRecord> recor
 }
 
 std::vector<std::vector<double>> read_log_columns(const std::string& path, const std::vector<std::string>& names) {
-  std::ifstream in(path);
-  if (!in) throw Error(Problem{path, "", "", "", 0, "cannot read the log"});
+  // A regular file only, read without blocking (a FIFO or a device is refused before a byte is read).
+  std::string text;
+  InputFileError error;
+  if (!read_input_file(path, "CSV", kMaxLogFileBytes, &text, &error)) {
+    throw Error(Problem{path, "", error.what, error.expected, 0, "cannot read the log"});
+  }
+  std::istringstream in(std::move(text));
   std::string line;
   if (!std::getline(in, line)) throw Error(Problem{path, "", "", "", 1, "the log has no header"});
   std::vector<std::string> header;

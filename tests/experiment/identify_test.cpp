@@ -7,6 +7,7 @@
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 
 #include <cmath>
 #include <filesystem>
@@ -232,6 +233,12 @@ TEST(Identify, BadInputIsNamed) {
   ASSERT_FALSE(probs.empty());
   EXPECT_EQ(probs[0].key, "p3_bar");
   EXPECT_EQ(probs[0].file, bad.string());
+  // Not a regular file: refused before a byte is read (a FIFO without a writer would block a plain read).
+  const fs::path fifo = d.path / "fifo.csv";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  probs = test::problems_of([&] { (void)read_valve_log(fifo.string()); });
+  ASSERT_FALSE(probs.empty());
+  EXPECT_NE(probs[0].value.find("FIFO"), std::string::npos) << probs[0].message();
   // A measurement that is not one (NaN, or out of any regulator's reach): the row and the column.
   test::write_text(bad.string(), "t_s,vent,u1_V,u2_V,u3_V,p1_bar,p2_bar,p3_bar\n0,0,1,1,1,2,2,2\n0.001,0,1,1,1,2,nan,2\n");
   probs = test::problems_of([&] { (void)read_valve_log(bad.string()); });

@@ -15,6 +15,9 @@ namespace softankle {
 inline constexpr std::size_t kMaxYamlFileBytes = std::size_t{1} << 20;
 /// Largest CSV file read (trajectories, a scenario's sampled profiles): 64 MiB (about 45 min of a 1 kHz trajectory).
 inline constexpr std::size_t kMaxCsvFileBytes = std::size_t{64} << 20;
+/// Largest run log read (log.csv of simulate, run and sessions, for their metrics, identification and Python):
+/// 16 GiB (a log row is about 600 bytes: some 8 h at 1 kHz).
+inline constexpr std::size_t kMaxLogFileBytes = std::size_t{1} << 34;
 
 /// Why an input file was refused: `what` as found ("is a FIFO (named pipe)", "is 52428800 bytes"), `expected` what
 /// is accepted ("a regular YAML file", "a YAML file of at most 1048576 bytes (1 MiB)").
