@@ -392,6 +392,17 @@ IdentifyResult identify(const IdentifyRequest& req) {
   std::size_t rows = 0;
   for (const auto& s : fit) rows += s.rows();
   res.fit_samples = rows;
+  // The Jacobian is dense (18 columns): 3 million rows is about 0.4 GB of it, some 16 minutes of the three valves.
+  constexpr std::size_t kMaxRows = 3'000'000;
+  if (rows > kMaxRows) {
+    throw Error(Problem{"", "LOG", fmt::format("{} samples", rows),
+                        fmt::format("at most {} samples to fit (about 16 min of the three valves at 1 kHz)", kMaxRows),
+                        0, "the logs are too long to fit at once: give fewer or shorter logs, or --validate some"});
+  }
+  if (rows < 1000) {
+    throw Error(Problem{"", "LOG", fmt::format("{} samples", rows), "at least 1000 samples to fit", 0,
+                        "the logs are too short to fit"});
+  }
 
   const auto info = parameter_info();
   const std::array<double, kParams> start = theta_of(base);
