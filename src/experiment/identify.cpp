@@ -12,7 +12,6 @@
 #include <limits>
 #include <memory>
 #include <nlohmann/json.hpp>
-#include <regex>
 #include <sstream>
 #include <thread>
 
@@ -872,14 +871,17 @@ std::string robot_text_with(const std::string& text, const ValveModel& m) {
   std::string line, out;
   bool in_valve = false;
   std::size_t replaced = 0;
-  const std::regex key_line(R"(^(\s+)([a-z_]+):(\s*)([^#]*?)(\s*#.*)?$)");
   while (std::getline(in, line)) {
     if (!line.empty() && line[0] != ' ' && line[0] != '#') in_valve = line.rfind("valve:", 0) == 0;
-    std::smatch mt;
-    if (in_valve && std::regex_match(line, mt, key_line)) {
+    // "  key: value  # comment": an indented key of the valve section gets the fitted value, its comment kept.
+    const std::size_t indent = line.find_first_not_of(' ');
+    const std::size_t colon = line.find(':');
+    if (in_valve && indent != std::string::npos && indent > 0 && colon != std::string::npos && colon > indent) {
+      const std::string key = line.substr(indent, colon - indent);
+      const std::size_t hash = line.find('#', colon);
       for (const auto& [k, val] : values) {
-        if (mt[2] == k) {
-          line = mt[1].str() + k + ":" + (mt[3].length() ? mt[3].str() : " ") + val + (mt[5].matched ? "  " + std::string(mt[5].str()).substr(mt[5].str().find('#')) : "");
+        if (key == k) {
+          line = line.substr(0, colon + 1) + " " + val + (hash != std::string::npos ? "  " + line.substr(hash) : "");
           ++replaced;
         }
       }
