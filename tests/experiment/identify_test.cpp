@@ -274,7 +274,8 @@ TEST(Identify, BadInputIsNamed) {
   probs = test::problems_of([&] { (void)identify(req); });
   ASSERT_FALSE(probs.empty());
   EXPECT_EQ(probs[0].key, "--holdout");
-  // From the command line: exit 2 and the message.
+  // From the command line: exit 2 and the message (where the command line is built: not in the TSan pass).
+  if (std::string(SOFTANKLE_CLI).empty()) return;
   const auto r = test::run_shell(std::string(SOFTANKLE_CLI) + " identify " + bad.string() + " --out " +
                                  (d.path / "o").string() + " --quiet 2>&1");
   EXPECT_EQ(r.code, 2);
