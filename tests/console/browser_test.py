@@ -6,6 +6,7 @@ Run with Debian's interpreter (it has python3-selenium and python3-pytest):
 ctest runs it so (tests/CMakeLists.txt). SOFTANKLE_SHOTS names the folder for the screenshots of each page.
 """
 import csv
+import functools
 import json
 import os
 import signal
@@ -18,6 +19,7 @@ import urllib.request
 import pytest
 from selenium import webdriver
 from selenium.webdriver.chrome.service import Service
+from selenium.common.exceptions import NoSuchElementException, StaleElementReferenceException
 from selenium.webdriver.common.by import By
 from selenium.webdriver.support import expected_conditions as EC
 from selenium.webdriver.support.ui import Select, WebDriverWait
@@ -77,7 +79,10 @@ def shot(driver, name):
 
 
 def wait(driver, seconds=10):
-    return WebDriverWait(driver, seconds, poll_frequency=0.05)
+    # The page redraws its tables as data arrives: an element found a moment ago may be replaced before its text is
+    # read (StaleElementReferenceException). The condition is then tried again on the new element.
+    return WebDriverWait(driver, seconds, poll_frequency=0.05,
+                         ignored_exceptions=(NoSuchElementException, StaleElementReferenceException))
 
 
 def text_of(driver, css):
@@ -111,9 +116,13 @@ def open_patient(driver, url, code):
 
 
 def wait_result(driver, seconds):
-    el = wait(driver, seconds).until(EC.visibility_of_element_located((By.ID, "session-result")))
-    wait(driver, 5).until(lambda d: el.get_attribute("data-status") or None)
-    return el.get_attribute("data-status"), el.text
+    wait(driver, seconds).until(EC.visibility_of_element_located((By.ID, "session-result")))
+
+    def status_and_text(d):  # found again on every try: the page may have replaced the element
+        el = d.find_element(By.ID, "session-result")
+        status = el.get_attribute("data-status")
+        return (status, el.text) if status else None
+    return wait(driver, 5).until(status_and_text)
 
 
 def db_session(data, session_id):
@@ -125,6 +134,37 @@ def db_session(data, session_id):
         con.close()
 
 
+def machine_stalled(data):
+    """True when the supervisor stopped a session of this data folder on loop-overrun."""
+    path = os.path.join(data, "softankle.db")
+    if not os.path.exists(path):
+        return False
+    con = sqlite3.connect(path)
+    try:
+        return any(rule == "loop-overrun" for (rule,) in con.execute("SELECT rule FROM session"))
+    finally:
+        con.close()
+
+
+def tried_again_when_the_machine_stalls(test):
+    """Runs the test once more, in a new data folder, when it failed on a session that the supervisor stopped on
+    loop-overrun. The loop runs SCHED_FIFO, but on this 2-core virtual machine beside Chromium it has been held for
+    3 periods of more than 5 ms in a row (the rule's limit): the machine, not the console. The rule itself is tested
+    by the fault matrix; any other failure, and a second stall, fail the test."""
+    @functools.wraps(test)
+    def run(browser, data_dir):
+        try:
+            return test(browser, data_dir)
+        except Exception:
+            if not machine_stalled(data_dir):
+                raise
+            print("the supervisor stopped a session on loop-overrun (the machine held the loop): once more")
+        with tempfile.TemporaryDirectory(prefix="softankle-browser-") as again:
+            return test(browser, again)
+    return run
+
+
+@tried_again_when_the_machine_stalls
 def test_add_assess_run_and_estop_a_session(browser, data_dir):
     c = ConsoleProcess(data_dir)
     try:
@@ -188,6 +228,7 @@ def test_add_assess_run_and_estop_a_session(browser, data_dir):
         assert c.stop() == 0
 
 
+@tried_again_when_the_machine_stalls
 def test_reloading_the_page_mid_session_pauses_it_until_resumed(browser, data_dir):
     c = ConsoleProcess(data_dir, "--page-timeout-s", "1")
     try:
@@ -200,9 +241,11 @@ def test_reloading_the_page_mid_session_pauses_it_until_resumed(browser, data_di
         wait(browser, 15).until(lambda d: c.api("/api/status")["robot_state"] == "moving")
         time.sleep(1.0)
         browser.refresh()  # the page that ran the session is gone; the reloaded one is another page
-        wait(browser, 5).until(lambda d: c.api("/api/status")["robot_state"] == "paused")
+        # The page timeout is 1 s; 15 s leaves room for a machine loaded by other tests (5 s once ran out under
+        # ctest -j2). Whatever the state becomes, the assertion shows the whole status.
+        wait(browser, 15).until(lambda d: c.api("/api/status")["robot_state"] != "moving")
         st = c.api("/api/status")
-        assert st["session"]["paused_reason"] == "page-lost", st
+        assert st["robot_state"] == "paused" and st["session"]["paused_reason"] == "page-lost", st
         browser.get(url + "#/live")
         banner = wait(browser).until(EC.visibility_of_element_located((By.ID, "paused-banner")))
         assert "Resume" in banner.text, banner.text
@@ -221,6 +264,7 @@ def test_reloading_the_page_mid_session_pauses_it_until_resumed(browser, data_di
         assert c.stop() == 0
 
 
+@tried_again_when_the_machine_stalls
 def test_a_killed_console_shows_the_session_interrupted_after_restart(browser, data_dir):
     c = ConsoleProcess(data_dir)
     add_patient(browser, c.url, "P300")

@@ -568,13 +568,17 @@ TEST(LiveText, AReaderSeesWholeTextsWhileTheWriterChangesThem) {
   const char* a = "velocity-limit phi_rate=1.534 limit=1.5";
   const char* b = "comm-watchdog stale_frames=21 limit=20";
   std::atomic<bool> done{false};
+  std::atomic<int> reads{0};
+  // The writer keeps changing the text until the reader has read it 1000 times: on a loaded machine the reader's
+  // thread may start only after 20000 stores (a loaded run of the suite once saw no read at all).
   std::thread writer([&] {
-    for (int i = 0; i < 20000; ++i) text.store((i % 3 == 0) ? a : (i % 3 == 1) ? b : "");
+    for (int i = 0; i < 20000 || reads.load() < 1000; ++i) text.store((i % 3 == 0) ? a : (i % 3 == 1) ? b : "");
     done.store(true);
   });
   int seen_a = 0, seen_b = 0, seen_empty = 0, other = 0;
   while (!done.load()) {
     const std::string s = text.load();
+    reads.fetch_add(1);
     if (s == a) {
       ++seen_a;
     } else if (s == b) {
@@ -588,7 +592,7 @@ TEST(LiveText, AReaderSeesWholeTextsWhileTheWriterChangesThem) {
   }
   writer.join();
   EXPECT_EQ(other, 0);
-  EXPECT_GT(seen_a + seen_b + seen_empty, 0);
+  EXPECT_GE(seen_a + seen_b + seen_empty, 1000);
   // a text longer than the capacity is cut; the same text again leaves it as it is
   const std::string long_text(100, 'x');
   text.store(long_text.c_str());

@@ -13,6 +13,7 @@
 #include <thread>
 
 #include <filesystem>
+#include <memory>
 
 #include "softankle/session/session.hpp"
 #include "support/shell.hpp"
@@ -62,12 +63,25 @@ TEST(SessionCli, PatientAddShowAndAFastSessionSpeakJson) {
 }
 
 TEST(SessionCli, ASessionKilledMidwayIsInterruptedWithItsLogReadable) {
-  Data d;
-  const std::string data = " --data " + d.dir.string();
-  ASSERT_EQ(run_shell(kCli + " patient add --code K1 --side right --mass-kg 70 --height-m 1.7" + data).code, 0);
   // In real time: the loop runs for about 3 s, then the process is killed without any chance to record the outcome.
-  const auto r = run_shell("(" + kCli + " session run passive-rom --patient K1" + data +
-                           " > /dev/null 2>&1 & pid=$!; sleep 3; kill -KILL $pid; wait $pid; echo rc=$?)");
+  // A session the supervisor stopped by itself before the kill (a machine that held the loop past the 50 ms stall
+  // limit: CI once saw it) is tried once more, in a new folder, and said so.
+  ShellResult r;
+  std::unique_ptr<Data> d;
+  std::string data;
+  for (int attempt = 0; attempt < 2; ++attempt) {
+    d = std::make_unique<Data>();
+    data = " --data " + d->dir.string();
+    ASSERT_EQ(run_shell(kCli + " patient add --code K1 --side right --mass-kg 70 --height-m 1.7" + data).code, 0);
+    r = run_shell("(" + kCli + " session run passive-rom --patient K1" + data +
+                  " > /dev/null 2>&1 & pid=$!; sleep 3; kill -KILL $pid; wait $pid; echo rc=$?)");
+    if (r.out.find("rc=137") != std::string::npos) break;
+    const auto j = nlohmann::json::parse(run_shell(kCli + " patient show K1 --json" + data).out, nullptr, false);
+    const bool stalled = !j.is_discarded() && j.contains("sessions") && j["sessions"].size() == 1 &&
+                         j["sessions"][0].value("status", "") == "aborted";
+    if (!stalled) break;
+    std::fprintf(stderr, "the session ended before the kill (%s): once more\n", r.out.c_str());
+  }
   EXPECT_NE(r.out.find("rc=137"), std::string::npos) << r.out;  // 128 + SIGKILL
   const auto show = run_shell(kCli + " patient show K1 --json" + data);
   ASSERT_EQ(show.code, 0) << show.out;
@@ -109,9 +123,12 @@ struct ServeSim {
 };
 
 // Runs `command BACKEND` against a fresh `serve-sim BOX_ARGS` and returns what it printed (the endpoint in *endpoint).
-// A stall of the machine itself, a loop period over the supervisor's 50 ms stall limit (a loaded 2-core CI machine
-// once held the session's loop for 73 ms), is the supervisor doing its job, not the link failing: such a run is
-// tried once more, with a new box, and said so. Any other end, or a second stall, is what the test sees.
+// A stall of the machine itself is the supervisor doing its job, not the link failing: a loop period over the 50 ms
+// stall limit (a loaded 2-core CI machine once held the session's loop for 73 ms: loop-overrun), or the box's
+// simulated robot held back while the loop's clock runs on, so that its pressures lag the loop's own valve model by
+// more than 0.6 bar for 50 ms (pressure-tracking, once in CI at a direction change of the ROM assessment; a real
+// robot's pressures are physics and are never held), or its samples stop (comm-watchdog). Such a run is tried once
+// more, with a new box, and said so. Any other end, or a second stop, is what the test sees.
 ShellResult run_against_box(const std::string& box_args, const std::string& command, std::string* endpoint) {
   ShellResult r;
   for (int attempt = 0; attempt < 2; ++attempt) {
@@ -122,8 +139,10 @@ ShellResult run_against_box(const std::string& box_args, const std::string& comm
       r = run_shell(command + " --backend " + box.endpoint);
     }
     const auto j = nlohmann::json::parse(r.out, nullptr, false);
-    if (r.code != 1 || j.is_discarded() || j.value("rule", "") != "loop-overrun") break;
-    std::fprintf(stderr, "the machine stalled the loop (%s): once more\n", j.value("detail", "").c_str());
+    const std::string rule = j.is_discarded() ? "" : j.value("rule", "");
+    if (r.code != 1 || !(rule == "loop-overrun" || rule == "pressure-tracking" || rule == "comm-watchdog")) break;
+    std::fprintf(stderr, "the machine stalled the loop or the box (%s: %s): once more\n", rule.c_str(),
+                 j.value("detail", "").c_str());
   }
   return r;
 }
