@@ -42,5 +42,6 @@ void add_console_command(CLI::App& app, Registry& reg);     ///< console (the th
 void add_study_commands(CLI::App& app, Registry& reg);      ///< study run/collect/report, robustness
 void add_tune_commands(CLI::App& app, Registry& reg);       ///< tune
 void add_identify_commands(CLI::App& app, Registry& reg);   ///< identify
+void add_calibrate_commands(CLI::App& app, Registry& reg);  ///< calibrate
 
 }  // namespace softankle::apps

@@ -18,6 +18,7 @@
 #include "softankle/experiment/figures.hpp"
 #include "softankle/experiment/report.hpp"
 #include "softankle/experiment/output.hpp"
+#include "softankle/experiment/calibrate.hpp"
 #include "softankle/experiment/reproduce.hpp"
 
 namespace softankle::apps {
@@ -59,13 +60,15 @@ std::vector<experiment::Experiment> to_experiments(const std::vector<std::string
   return out;
 }
 
-// Progress lines on stderr: overwritten in place on a terminal, one line per run otherwise.
+}  // namespace
+
+// Progress lines on stderr: overwritten in place on a terminal, one line per run otherwise (calibrate uses it too).
 experiment::ReproduceProgress progress_printer(bool quiet, const std::string& what) {
   if (quiet) return {};
   const bool tty = ::isatty(STDERR_FILENO) != 0;
   return [tty, what](std::size_t done, std::size_t total, const std::string& label) {
     if (tty) {
-      std::fprintf(stderr, "\r\033[K%s: %zu/%zu runs done (%s)", what.c_str(), done, total, label.c_str());
+      std::fprintf(stderr, "\r\033[K%s: %zu/%zu done (%s)", what.c_str(), done, total, label.c_str());
       if (done == total) std::fputc('\n', stderr);
     } else {
       std::fprintf(stderr, "%s: [%zu/%zu] %s\n", what.c_str(), done, total, label.c_str());
@@ -73,6 +76,8 @@ experiment::ReproduceProgress progress_printer(bool quiet, const std::string& wh
     std::fflush(stderr);
   };
 }
+
+namespace {
 
 struct ReproduceArgs {
   experiment::ReproduceOptions options;
@@ -86,6 +91,7 @@ struct ReproduceArgs {
   bool quiet = false;
   bool no_figures = false;
   bool no_logs = false;
+  std::string uncertainty;  ///< --uncertainty's value ("" with the flag alone: the shipped calibration)
 };
 
 void print_headline(const experiment::ReproduceResult& r) {
@@ -135,6 +141,25 @@ int cmd_reproduce(ReproduceArgs a) {
              join(o.controllers, ", "),
              res.total_wall_s, res.runs_wall_s, res.figures_wall_s);
   print_headline(res);
+  if (res.uncertainty) {
+    const auto& u = *res.uncertainty;
+    fmt::print("  over the calibrated sample ({} robots x {} seed{}, {:.0f} s):\n", u.sets, u.seeds,
+               u.seeds == 1 ? "" : "s", u.wall_s);
+    for (const auto& c : u.controllers) {
+      std::string line = fmt::format("  {:8}", experiment::display_name(c.controller));
+      for (const auto& [key, iv] : c.table7) {
+        if (key == "no_subject.me_pct" || key == "with_subject.me_pct") {
+          line += fmt::format("  {} ME {:.2f} [{:.2f}, {:.2f}] %", key.substr(0, key.find('.')) == "no_subject"
+                                                                     ? "no subject:" : "with subjects:",
+                              iv.median, iv.p05, iv.p95);
+        }
+      }
+      int covered = 0;
+      for (const auto& f : c.figures) covered += f.covers();
+      if (c.controller == "bs-smc") line += fmt::format("  | covers {} of {} paper figures", covered, c.figures.size());
+      fmt::print("{}\n", line);
+    }
+  }
   if (res.sweep) {
     for (const auto& [c, f] : res.sweep->breakdown_hz) {
       fmt::print("  sweep {}: {}\n", c, f > 0.0 ? fmt::format("tracking breaks down at {:.3g} Hz", f)
@@ -232,7 +257,21 @@ void add_experiment_commands(CLI::App& app, Registry& reg) {
         ->transform(kListItem);
     sub->add_option("--sweep-frequency", a->sweep, "also sweep the sine without subject: FROM:TO:COUNT or F1,F2,...");
     sub->add_flag("--no-logs", a->no_logs, "write no CSV logs");
-    reg.on(sub, [a] { return cmd_reproduce(*a); });
+    auto* unc = sub->add_option("--uncertainty", a->uncertainty,
+                                "also run the experiments over a calibrated sample of robots and report Table 7 and "
+                                "every published figure as median and 90 % interval: a calibrate output folder, or "
+                                "nothing for the shipped calibration (config/calibration)")
+                    ->expected(0, 1);
+    sub->add_option("--uncertainty-seeds", a->options.uncertainty_seeds,
+                    "seeds per robot of the sample (default 1: each robot of the sample has its own seed)")
+        ->check(kFiniteNumber)
+        ->check(CLI::Range(1, 100));
+    reg.on(sub, [a, unc] {
+      if (unc->count() > 0) {
+        a->options.uncertainty_dir = a->uncertainty.empty() ? experiment::shipped_calibration_dir() : a->uncertainty;
+      }
+      return cmd_reproduce(*a);
+    });
   }
   {
     auto* sub = app.add_subcommand("sweep", "the sine without subject over a range of frequencies: where tracking "

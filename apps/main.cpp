@@ -28,6 +28,7 @@ int main(int argc, char** argv) {
   softankle::apps::add_study_commands(app, reg);
   softankle::apps::add_tune_commands(app, reg);
   softankle::apps::add_identify_commands(app, reg);
+  softankle::apps::add_calibrate_commands(app, reg);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

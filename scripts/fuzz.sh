@@ -23,7 +23,7 @@ while [ $# -gt 0 ]; do
 done
 if [ ${#harnesses[@]} -eq 0 ]; then
   harnesses=(frame_decoder robot_yaml truth_yaml subjects_yaml controller_yaml scenario_yaml trajectory_csv protocol_yaml
-             patient_json study_yaml overrides)
+             patient_json study_yaml overrides uncertainty_yaml)
 fi
 bash scripts/install-deps.sh
 cmake --preset fuzz >/dev/null

@@ -2,7 +2,9 @@
 # The Slurm check of `softankle study` (docs/studies.md): starts a one-node Slurm here (munge, slurmctld, slurmd from
 # Debian's slurm-wlm and munge, a generated configuration, everything under WORK), runs STUDY locally and as a job
 # array, and checks that `study collect` gives the local results.csv byte for byte; then loses one array task's shard,
-# checks that collect names its tasks, resubmits them with --resubmit-missing and checks the table again. Stops every
+# checks that collect names its tasks, resubmits them with --resubmit-missing and checks the table again; then runs a
+# small `softankle calibrate` locally and with --slurm, and checks that collecting it gives the local sample and
+# calibration.json (docs/calibration.md). Stops every
 # daemon it started, whatever happens. Fails (never skips) when Slurm cannot be started, saying why.
 #   bash scripts/slurm-test.sh build/ci/softankle tests/studies/slurm-64.yaml /tmp/softankle-slurm
 set -euo pipefail
@@ -115,3 +117,29 @@ wait_job "$again"
 "$softankle" study collect "$work/slurm" >/dev/null || fail "collect after the resubmission found missing tasks"
 cmp "$work/local/results.csv" "$work/slurm/results.csv" || fail "the table after the resubmission differs"
 echo "slurm-test: the resubmitted array task (job $again) completed the table again"
+
+# A calibration as a job array (docs/calibration.md): 13 robots (the shipped one and 12 drawn) on short runs, 4 per
+# array task; the same command without --slurm collects them, runs none of its own, and writes the local run's files.
+cat > "$work/ranges.yaml" <<'RANGES'
+parameters:
+  - {key: truth.mass_scale, from: 1.05, to: 1.25, source: the check}
+  - {key: robot.effects.muscle_damping_ns_per_m, from: 120, to: 250, scale: log, source: the check}
+RANGES
+cal=(calibrate --sets 12 --periods 1 --seed 3 --ranges "$work/ranges.yaml")
+"$softankle" "${cal[@]}" --out "$work/cal-local" --quiet >/dev/null || fail "the local calibration failed"
+job=$("$softankle" "${cal[@]}" --out "$work/cal-slurm" --slurm --robots-per-job 4 --max-parallel 2 --quiet) ||
+  fail "calibrate --slurm failed"
+echo "slurm-test: submitted the calibration as job $job"
+wait_job "$job"
+ls "$work"/cal-slurm/shards/robots-*.jsonl >/dev/null 2>&1 || { cat "$work"/cal-slurm/slurm/*.out >&2 || true; fail "the calibration's array tasks wrote no shard"; }
+collected=$("$softankle" "${cal[@]}" --out "$work/cal-slurm") || fail "collecting the calibration failed"
+echo "$collected" | grep -q "resumed: 13 of the 13 robots" || { echo "$collected" >&2; fail "collect ran robots the array should have run"; }
+cmp "$work/cal-local/sample.json" "$work/cal-slurm/sample.json" || fail "the job array's calibrated sample differs from the local one"
+/usr/bin/python3 - "$work/cal-local/calibration.json" "$work/cal-slurm/calibration.json" <<'PY' || fail "the job array's calibration.json differs from the local one"
+import json, sys
+a, b = (json.load(open(f)) for f in sys.argv[1:])
+for d in (a, b):
+    d.pop("wall_s")
+sys.exit(0 if a == b else 1)
+PY
+echo "slurm-test: the calibration's job array gave the local run's sample and calibration.json"

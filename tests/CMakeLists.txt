@@ -42,7 +42,10 @@ set(SOFTANKLE_REALTIME_TESTS
 # the release pass only: the sanitizer passes run the same fit and predictor in the other Identify tests; its
 # command-line run and the single-threaded flagging are left out of TSan too (the threaded fit, one thread against
 # two, stays in the pass).
-set(SOFTANKLE_SANITIZER_SLOW_TESTS "Identify.RecoversTheSimulatedRobotsValvesOverTenSeeds")
+# Under ASan these take minutes (the plant's arithmetic at -O1 with checks: 83 s for the calibration's 10 robots);
+# the release pass runs them, and the sanitizer passes run the rest of their files.
+set(SOFTANKLE_SANITIZER_SLOW_TESTS
+    "Identify.RecoversTheSimulatedRobotsValvesOverTenSeeds:Calibrate.KeepsTheClosestFinishedRobotsAndTheSampleReproducesThem")
 set(SOFTANKLE_TSAN_SLOW_TESTS
     "Console.ASessionWhosePageNeverComesBackIsStopped:Console.ALostPage*:${SOFTANKLE_SANITIZER_SLOW_TESTS}:Identify.TheFilesLoad*:Identify.WhatTheLogs*")
 set(unfiltered "-${SOFTANKLE_REALTIME_TESTS}")
@@ -53,8 +56,10 @@ elseif(SOFTANKLE_SANITIZE)
 endif()
 gtest_discover_tests(softankle_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "${unfiltered}"
                      PROPERTIES TIMEOUT 600)
+# They also run alone (RUN_SERIAL): beside the browser's and Python's tests (Chromium starting its processes) a loop
+# period of a real-time session twice took 100 ms in CI (loop-overrun), on both attempts of a run.
 gtest_discover_tests(softankle_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "${SOFTANKLE_REALTIME_TESTS}"
-                     PROPERTIES TIMEOUT 600 RESOURCE_LOCK realtime)
+                     PROPERTIES TIMEOUT 600 RESOURCE_LOCK realtime RUN_SERIAL TRUE)
 
 # The layer order (cmake/check_layers.cmake): the tree holds it, and the check catches what breaks it.
 add_test(NAME LayerCheck.TheTreeHoldsTheLayerOrder
@@ -96,12 +101,12 @@ if(TARGET softankle_cli AND TARGET softankle_python)
 endif()
 
 # Studies on a real Slurm (scripts/slurm-test.sh, docs/studies.md): a one-node cluster started for the test from
-# Debian's slurm-wlm and munge, a 64-task study as a job array against the same study run locally, byte for byte, and
-# a lost array task resubmitted. It fails, never skips, when Slurm cannot be started. Not in the sanitizer passes (the
+# Debian's slurm-wlm and munge, a 64-task study as a job array against the same study run locally, byte for byte, a
+# lost array task resubmitted, and a small calibration as a job array against the same calibration run locally. It fails, never skips, when Slurm cannot be started. Not in the sanitizer passes (the
 # daemons are not this project's code, and the same study engine runs there in Study.*).
 if(TARGET softankle_cli AND NOT SOFTANKLE_SANITIZE)
-  add_test(NAME Slurm.AStudyAsAJobArrayIsTheLocalRunByteForByte
+  add_test(NAME Slurm.AStudyAndACalibrationAsJobArraysAreTheLocalRuns
            COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/slurm-test.sh $<TARGET_FILE:softankle_cli>
                    ${CMAKE_CURRENT_SOURCE_DIR}/studies/slurm-64.yaml ${CMAKE_CURRENT_BINARY_DIR}/slurm-check)
-  set_tests_properties(Slurm.AStudyAsAJobArrayIsTheLocalRunByteForByte PROPERTIES TIMEOUT 600 RUN_SERIAL TRUE)
+  set_tests_properties(Slurm.AStudyAndACalibrationAsJobArraysAreTheLocalRuns PROPERTIES TIMEOUT 600 RUN_SERIAL TRUE)
 endif()

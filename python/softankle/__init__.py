@@ -29,7 +29,7 @@ __all__ = [
     "coriolis", "gravity", "forward_dynamics", "energy", "Pose", "FkResult", "Measurements", "Reference",
     "ControlOutput", "Controller", "make_controller", "SimRobot", "simulate", "SimulateResult", "reproduce",
     "RobotParams", "TruthOffsets", "SubjectsConfig", "Scenario", "ControllerConfig", "read_log", "session", "sweep", "study",
-    "identify",
+    "identify", "calibrate", "uncertain_parameters",
 ]
 
 Error = _c.Error
@@ -412,11 +412,21 @@ def reproduce(out_dir: Optional[PathLike] = None, controllers: Sequence[str] = (
               subjects: Iterable[int] = (1, 2, 3, 4, 5),
               experiments: Sequence[str] = ("step", "sine-no-subject", "sine-subject", "disturbance"),
               seed: Optional[int] = None, frequency_hz: Optional[float] = None, periods: Optional[int] = None,
-              jobs: int = 0, figures: bool = False, write_logs: bool = False, overwrite: bool = False) -> Dict[str, Any]:
+              jobs: int = 0, figures: bool = False, write_logs: bool = False, overwrite: bool = False,
+              uncertainty: Union[None, bool, PathLike] = None, uncertainty_seeds: int = 1) -> Dict[str, Any]:
     """`softankle reproduce` from Python: returns the content of summary.json. Without `out_dir` it works in a
-    temporary directory that is removed afterwards (figures and logs are then not kept). Releases the GIL."""
+    temporary directory that is removed afterwards (figures and logs are then not kept). `uncertainty`: True for the
+    shipped calibrated sample, or a `softankle calibrate` output folder: also the experiments over its robots
+    (`uncertainty_seeds` seeds each), Table 7 with "<figure>_interval" {"median", "p05", "p95"} beside each figure
+    (docs/calibration.md). Releases the GIL."""
+    if uncertainty is True:
+        udir = _c.shipped_calibration_dir()
+    elif uncertainty is None or uncertainty is False:
+        udir = ""
+    else:
+        udir = os.fspath(uncertainty)
     args = (list(controllers), [int(s) for s in subjects], list(experiments), seed, frequency_hz, periods, int(jobs),
-            bool(figures), bool(write_logs))
+            bool(figures), bool(write_logs), udir, int(uncertainty_seeds))
     if out_dir is None:
         with tempfile.TemporaryDirectory(prefix="softankle-reproduce-") as tmp:
             path = _c.reproduce(os.path.join(tmp, "results"), False, *args)
@@ -425,6 +435,36 @@ def reproduce(out_dir: Optional[PathLike] = None, controllers: Sequence[str] = (
     path = _c.reproduce(os.fspath(out_dir), bool(overwrite), *args)
     with open(path, encoding="utf-8") as f:
         return json.load(f)
+
+
+def uncertain_parameters(ranges: Optional[PathLike] = None) -> list:
+    """The robot's uncertain parameters and their ranges (config/uncertainty.yaml, or the file `ranges`): a list of
+    {"key", "from", "to", "scale" ("uniform" or "log"), "repeat", "unit", "source"}, the ranges `calibrate` and the
+    robustness study draw from (docs/calibration.md)."""
+    return list(_c.uncertain_parameters("" if ranges is None else os.fspath(ranges)))
+
+
+def calibrate(out_dir: Optional[PathLike] = None, sets: int = 400, accept: float = 0.1, seed: int = 1,
+              periods: Optional[int] = None, ranges: Optional[PathLike] = None, jobs: int = 0,
+              overwrite: bool = False) -> Dict[str, Any]:
+    """`softankle calibrate --target paper-bs-smc` (docs/calibration.md): `sets` robots drawn by a Latin hypercube over
+    the uncertain parameters' ranges (`ranges`: another uncertainty file), each run through the paper's experiments
+    with BS-SMC (`periods`: fewer sine periods, for a quick look), the closest `accept` fraction kept. Returns
+    calibration.json's content (every robot, its discrepancy and figures, the accepted ones) with "sample" (sample.json's
+    content: what `reproduce(uncertainty=DIR)` runs) and "report" (report.md's path, None without `out_dir`). Without
+    `out_dir` it works in a temporary directory that is removed afterwards. Releases the GIL."""
+    args = (int(sets), float(accept), int(seed), periods, "" if ranges is None else os.fspath(ranges), int(jobs))
+
+    def result(text: str, report: str, sample: str, keep: bool) -> Dict[str, Any]:
+        out = json.loads(text)
+        with open(sample, encoding="utf-8") as f:
+            out["sample"] = json.load(f)
+        out["report"] = report if keep else None
+        return out
+    if out_dir is None:
+        with tempfile.TemporaryDirectory(prefix="softankle-calibrate-") as tmp:
+            return result(*_c.calibrate(os.path.join(tmp, "calibration"), False, *args), keep=False)
+    return result(*_c.calibrate(os.fspath(out_dir), bool(overwrite), *args), keep=True)
 
 
 def sweep(frequencies_hz: Union[str, Sequence[float]] = "0.05:0.5:10",

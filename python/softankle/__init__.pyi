@@ -172,7 +172,8 @@ def simulate(scenario: Union[Source, Scenario], controller: Optional[str] = ...,
 def reproduce(out_dir: Optional[PathLike] = ..., controllers: Sequence[str] = ..., subjects: Iterable[int] = ...,
               experiments: Sequence[str] = ..., seed: Optional[int] = ..., frequency_hz: Optional[float] = ...,
               periods: Optional[int] = ..., jobs: int = ..., figures: bool = ..., write_logs: bool = ...,
-              overwrite: bool = ...) -> Dict[str, Any]: ...
+              overwrite: bool = ..., uncertainty: Union[None, bool, PathLike] = ...,
+              uncertainty_seeds: int = ...) -> Dict[str, Any]: ...
 
 def sweep(frequencies_hz: Union[str, Sequence[float]] = ..., controllers: Sequence[str] = ...,
           seed: Optional[int] = ..., periods: Optional[int] = ..., breakdown_me_pct: float = ...,
@@ -181,6 +182,10 @@ def study(file: PathLike, out_dir: PathLike, jobs: int = ..., overwrite: bool = 
 def identify(logs: Union[PathLike, Sequence[PathLike]], validate: Sequence[PathLike] = ..., model: str = ...,
              robot: Optional[PathLike] = ..., holdout: float = ..., jobs: int = ...,
              out_dir: Optional[PathLike] = ..., overwrite: bool = ...) -> Dict[str, Any]: ...
+def uncertain_parameters(ranges: Optional[PathLike] = ...) -> List[Dict[str, Any]]: ...
+def calibrate(out_dir: Optional[PathLike] = ..., sets: int = ..., accept: float = ..., seed: int = ...,
+              periods: Optional[int] = ..., ranges: Optional[PathLike] = ..., jobs: int = ...,
+              overwrite: bool = ...) -> Dict[str, Any]: ...
 def read_log(path: PathLike) -> Dict[str, Any]: ...  # float64 columns by the CSV's names; text columns as List[str]
 
 from . import session as session  # patients, sessions, assessments (softankle/session.py, typed inline)

@@ -1,10 +1,12 @@
 // Study files (docs/studies.md).
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 
 #include "softankle/config/loader.hpp"
 #include "softankle/config/overrides.hpp"
 #include "softankle/config/study.hpp"
+#include "softankle/core/error.hpp"
 #include "softankle/core/input_file.hpp"
 #include "softankle/control/factory.hpp"
 #include "yaml_reader.hpp"
@@ -67,7 +69,56 @@ std::string resolve_scenario(const std::string& study_file, const std::string& n
   return fs::exists(rel, ec) ? rel.string() : name;
 }
 
+SampledParameter read_sampled(YamlReader& r, const Node& n) {
+  SampledParameter p;
+  p.key = override_key(r, n);
+  p.from = r.number(n, "from", closed(-1e9, 1e9));
+  p.to = r.number(n, "to", closed(-1e9, 1e9));
+  p.log_scale = r.choice_or(n, "scale", {"uniform", "log"}, "uniform") == "log";
+  p.repeat = r.integer_or(n, "repeat", 1, 16, 1);
+  if (r.has(n, "unit")) p.unit = r.text(n, "unit");
+  if (r.has(n, "source")) p.source = r.text(n, "source");
+  if (!(p.to > p.from)) {
+    r.problem(n, "to", "a number greater than from");
+  } else if (p.log_scale && !(p.from > 0.0)) {
+    r.problem(n, "from", "a number above 0 (scale: log draws in log(value))");
+  }
+  return p;
+}
+
+/// `sample.uncertainty`: "shipped" is config/uncertainty.yaml; a path is taken from the study file's folder.
+std::string resolve_uncertainty(const std::string& study_file, const std::string& name) {
+  if (name == "shipped") return default_uncertainty_file();
+  if (fs::path(name).is_absolute()) return name;
+  return (fs::path(study_file).parent_path() / name).string();
+}
+
 }  // namespace
+
+double SampledParameter::at(double u) const noexcept {
+  if (log_scale) return std::exp(std::log(from) + u * (std::log(to) - std::log(from)));
+  return from + u * (to - from);
+}
+
+std::string SampledParameter::text(double v) const { return repeated(v, repeat); }
+
+std::string default_uncertainty_file() { return config_path("uncertainty.yaml"); }
+
+std::vector<SampledParameter> load_uncertainty(const std::string& path) {
+  YamlReader r(path);
+  if (!r.loaded()) r.throw_if_problems();
+  std::vector<SampledParameter> out;
+  for (const Node& n : r.list(r.root(), "parameters", 1, 50)) {
+    SampledParameter p = read_sampled(r, n);
+    if (p.source.empty()) r.problem(n, "source", "the range's source (a datasheet, the literature, physics)");
+    for (const auto& q : out) {
+      if (!p.key.empty() && q.key == p.key) r.problem(n, "key", "a key not already listed");
+    }
+    out.push_back(std::move(p));
+  }
+  r.throw_if_problems();
+  return out;
+}
 
 StudySpec load_study(const std::string& path) {
   YamlReader r(path);
@@ -157,17 +208,42 @@ StudySpec load_study(const std::string& path) {
     s.sample_method = r.choice(root, "sample.method", {"random", "latin-hypercube", "sobol"});
     s.sample_count = r.integer(root, "sample.count", 1, 1000000);
     s.sample_seed = static_cast<std::uint64_t>(r.integer_or(root, "sample.seed", 0, 2147483647, 1));
-    for (const Node& n : r.list(root, "sample.parameters", 1, 50)) {
-      StudySampled p;
-      p.key = override_key(r, n);
-      p.from = r.number(n, "from", closed(-1e9, 1e9));
-      p.to = r.number(n, "to", closed(-1e9, 1e9));
-      p.repeat = r.integer_or(n, "repeat", 1, 16, 1);
-      if (!(p.to > p.from)) r.problem(n, "to", "a number greater than from");
+    if (r.has(root, "sample.uncertainty")) {
+      const Node at = r.map(root, "sample");
+      s.uncertainty_file = resolve_uncertainty(path, r.text(root, "sample.uncertainty"));
+      try {
+        s.sampled = load_uncertainty(s.uncertainty_file);
+        // The study's definition (kept with its results, compared on a resume and a collect) holds the ranges too.
+        std::string text;
+        InputFileError error;
+        if (read_input_file(s.uncertainty_file, "YAML", kMaxYamlFileBytes, &text, &error)) {
+          s.text += "\n# --- sample.uncertainty: " + fs::path(s.uncertainty_file).filename().string() + "\n" + text;
+        }
+      } catch (const Error& e) {
+        r.problem(at, "uncertainty", "shipped (config/uncertainty.yaml) or an uncertainty file that loads: " +
+                                         join_messages(e.problems(), 5));
+      }
+    }
+    const std::size_t given = s.sampled.size();
+    const std::vector<Node> listed = r.has(root, "sample.parameters") || !r.has(root, "sample.uncertainty")
+                                         ? r.list(root, "sample.parameters", 1, 50)
+                                         : std::vector<Node>{};
+    for (const Node& n : listed) {
+      SampledParameter p = read_sampled(r, n);
       for (const auto& a : s.grid) {
         if (a.key == p.key) r.problem(n, "key", "a key that is not also on the grid");
       }
-      s.sampled.push_back(p);
+      for (std::size_t q = 0; q < given; ++q) {
+        if (s.sampled[q].key == p.key) r.problem(n, "key", "a key that sample.uncertainty does not already draw");
+      }
+      s.sampled.push_back(std::move(p));
+    }
+    for (std::size_t q = 0; q < given; ++q) {
+      for (const auto& a : s.grid) {
+        if (a.key == s.sampled[q].key) {
+          r.problem(r.map(root, "sample"), "uncertainty", "ranges of keys not also on the grid (" + a.key + " is)");
+        }
+      }
     }
   }
   if (r.has(root, "metrics")) {

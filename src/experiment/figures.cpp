@@ -1,4 +1,5 @@
 #include "softankle/experiment/figures.hpp"
+#include "softankle/experiment/report.hpp"
 
 #include <fmt/format.h>
 
@@ -440,6 +441,84 @@ void write_sweep_data(const SweepResult& s, const std::string& path) {
   if (std::fclose(f) != 0 || !ok) throw std::runtime_error("cannot write " + path);
 }
 
+// reproduce --uncertainty: the distribution of each controller's Table-7 figures over the calibrated sample.
+FigureJob uncertainty_figure(const ReproduceResult& r, const std::string& dir) {
+  FigureJob job;
+  job.spec = {"table7-uncertainty", "figures/table7-uncertainty.png",
+              "Table 7 over the calibrated sample: each robot-seed pair's worst-axis ME and AE (% of the desired "
+              "peak-to-peak range) and RMSD (deg), without and with subjects (points), their median and 90 % interval "
+              "(bars), and the default robot's figure (black cross)."};
+  const UncertaintyResult u = *r.uncertainty;
+  std::vector<std::pair<std::string, Table7Row>> defaults;
+  for (const auto& c : u.controllers) defaults.emplace_back(c.controller, table7_row(r, c.controller));
+  const std::string points = data_path(dir, "table7-uncertainty", "points");
+  const std::string bars = data_path(dir, "table7-uncertainty", "bars");
+  static const char* const kMetric[3] = {"me_pct", "ae_pct", "rmsd_deg"};
+  job.write_data = [u, defaults, points, bars]() {
+    std::FILE* fp = std::fopen(points.c_str(), "w");
+    std::FILE* fb = std::fopen(bars.c_str(), "w");
+    if (fp == nullptr || fb == nullptr) {
+      if (fp != nullptr) std::fclose(fp);
+      if (fb != nullptr) std::fclose(fb);
+      throw std::runtime_error("cannot write " + points);
+    }
+    std::fputs("# metric condition controller value\n", fp);
+    std::fputs("# metric condition controller median p05 p95 default\n", fb);
+    for (std::size_t ci = 0; ci < u.controllers.size(); ++ci) {
+      const auto& c = u.controllers[ci];
+      for (std::size_t m = 0; m < 3; ++m) {
+        for (int cond = 0; cond < 2; ++cond) {
+          const std::string key = std::string(cond == 0 ? "no_subject." : "with_subject.") + kMetric[m];
+          for (const auto& [k, values] : c.table7_values) {
+            if (k != key) continue;
+            for (double v : values) std::fprintf(fp, "%zu %d %zu %.6g\n", m, cond, ci, v);
+          }
+          for (const auto& [k, iv] : c.table7) {
+            if (k != key) continue;
+            const Table7Row& t = defaults[ci].second;
+            const PercentMetrics& pm = cond == 0 ? t.no_subject : t.with_subject;
+            const double def = m == 0 ? pm.me_pct : m == 1 ? pm.ae_pct : pm.rmsd_deg;
+            std::fprintf(fb, "%zu %d %zu %.6g %.6g %.6g %.6g\n", m, cond, ci, iv.median, iv.p05, iv.p95, def);
+          }
+        }
+      }
+    }
+    const bool ok = std::fclose(fp) == 0;
+    if (std::fclose(fb) != 0 || !ok) throw std::runtime_error("cannot write " + points);
+  };
+  const std::size_t n = u.controllers.size();
+  std::string sc = header((fs::path(dir) / job.spec.file).string(), 1500, 520, 1, 3,
+                          fmt::format("Table 7 over the calibrated sample ({} robots x {} seed{})", u.sets, u.seeds,
+                                      u.seeds == 1 ? "" : "s"));
+  static const char* const kTitle[3] = {"ME (% of the range)", "AE (% of the range)", "RMSD (deg)"};
+  for (std::size_t m = 0; m < 3; ++m) {
+    sc += fmt::format("set title '{}'\nset xtics ('no subject' 0, 'with subjects' 1)\nset xrange [-0.5:1.5]\n"
+                      "set yrange [0:*]\nplot ",
+                      kTitle[m]);
+    std::vector<std::string> parts;
+    for (std::size_t ci = 0; ci < n; ++ci) {
+      const double off = (static_cast<double>(ci) - 0.5 * static_cast<double>(n - 1)) * 0.3;
+      const char* colour = kSeriesColour[ci % kSeriesColour.size()];
+      // Both coordinates of the other panels' rows are undefined, so that they do not count in the autoscale.
+      const std::string sel = fmt::format("($1=={} && $3=={})", m, ci);
+      parts.push_back(fmt::format("{} u ({} ? $2 + {} + 0.14 * (rand(0) - 0.5) : 1/0):({} ? $4 : 1/0) w p pt 7 "
+                                  "ps 0.4 lc rgb '#90{}' notitle",
+                                  q(points), sel, off, sel, colour + 1));
+      parts.push_back(fmt::format("{} u ({} ? $2 + {} : 1/0):({} ? $4 : 1/0):({} ? $5 : 1/0):({} ? $6 : 1/0) w yerrorbars pt 5 ps 1.1 lw 3 "
+                                  "lc rgb '{}' t '{}: median, 90 %' noenhanced",
+                                  q(bars), sel, off, sel, sel, sel, colour,
+                                  display_name(u.controllers[ci].controller)));
+      parts.push_back(fmt::format("{} u ({} ? $2 + {} : 1/0):({} ? $7 : 1/0) w p pt 2 ps 1.8 lw 2 lc rgb 'black' "
+                                  "t '{}'",
+                                  q(bars), sel, off, sel, ci == 0 ? "default robot" : ""));
+    }
+    for (std::size_t k = 0; k < parts.size(); ++k) sc += parts[k] + (k + 1 < parts.size() ? ", " : "\n");
+  }
+  sc += "unset multiplot\n";
+  job.script = sc;
+  return job;
+}
+
 std::vector<FigureJob> figure_jobs(const ReproduceResult& r, const std::string& dir) {
   std::vector<FigureJob> jobs;
   const auto& cs = r.options.controllers;
@@ -480,6 +559,7 @@ std::vector<FigureJob> figure_jobs(const ReproduceResult& r, const std::string& 
     j.script = sweep_script(sw, (fs::path(dir) / j.spec.file).string(), data);
     jobs.push_back(j);
   }
+  if (r.uncertainty && !r.uncertainty->controllers.empty()) jobs.push_back(uncertainty_figure(r, dir));
   return jobs;
 }
 

@@ -409,6 +409,60 @@ std::string table7_section(const ReproduceResult& r) {
   return s + "\n";
 }
 
+std::string uncertainty_section(const ReproduceResult& r) {
+  const UncertaintyResult& u = *r.uncertainty;
+  std::string s = "## Uncertainty: the calibrated sample\n\n";
+  s += fmt::format(
+      "The experiments again on each of the {} robots of the calibrated sample (`{}`, docs/calibration.md) with "
+      "{} each: {} robot-seed pairs, {} runs ({} stopped by the supervisor, their figures of the rows before "
+      "the stop), {:.0f} s. Each figure as median [5 %, 95 %] over the pairs. The default robot's figures are the "
+      "tables above. The BS-SMC intervals are checked against the paper's BS-SMC figures; the ABS-SMC intervals are "
+      "the simulated robot's prediction (nothing of ABS-SMC was calibrated).\n\n",
+      u.sets, u.sample_file, u.seeds == 1 ? std::string("its own seed") : fmt::format("{} seeds", u.seeds),
+      u.sets * u.seeds, u.runs, u.stopped_runs, u.wall_s);
+  auto iv = [](const Interval& i) {
+    return std::isfinite(i.median) ? fmt::format("{:.2f} [{:.2f}, {:.2f}]", i.median, i.p05, i.p95) : std::string("-");
+  };
+  auto find = [](const UncertaintyResult::Controller& c, const std::string& key) {
+    for (const auto& [k, v] : c.table7) {
+      if (k == key) return v;
+    }
+    Interval none;
+    none.median = none.p05 = none.p95 = std::numeric_limits<double>::quiet_NaN();
+    return none;
+  };
+  const bool table7 = !u.controllers.empty() && !u.controllers.front().table7.empty();
+  if (table7) {
+    s += "Table 7 over the sample:\n\n";
+    s += row({"Method", "ME % (no subject)", "AE %", "RMSD (deg)", "ME % (with subject)", "AE %", "RMSD (deg)"});
+    s += rule(7);
+  }
+  for (const auto& c : u.controllers) {
+    if (!table7) break;
+    s += row({"this simulation, " + display_name(c.controller), iv(find(c, "no_subject.me_pct")),
+              iv(find(c, "no_subject.ae_pct")), iv(find(c, "no_subject.rmsd_deg")), iv(find(c, "with_subject.me_pct")),
+              iv(find(c, "with_subject.ae_pct")), iv(find(c, "with_subject.rmsd_deg"))});
+  }
+  for (const auto& c : u.controllers) {
+    int covered = 0;
+    for (const auto& f : c.figures) covered += f.covers();
+    s += fmt::format("\n{} over the sample, every figure the paper publishes for BS-SMC (the paper's BS-SMC beside{}):\n\n",
+                     display_name(c.controller),
+                     c.controller == "bs-smc"
+                         ? fmt::format("; its 90 % interval covers {} of the {} published figures", covered,
+                                       c.figures.size())
+                         : std::string(", for scale only"));
+    s += row({"Figure", "paper (BS-SMC)", "median [5 %, 95 %]", c.controller == "bs-smc" ? "covered" : ""});
+    s += rule(4);
+    for (const auto& f : c.figures) {
+      s += row({f.name, (f.upper_bound ? "< " : "") + f2(f.paper), iv(f.interval),
+                c.controller == "bs-smc" ? (f.covers() ? "yes" : (f.interval.p05 > f.paper ? "no: above" : "no: below"))
+                                         : ""});
+    }
+  }
+  return s + "\n";
+}
+
 std::string figures_section(const ReproduceResult& r) {
   if (r.figure_files.empty()) return "";
   std::string s = "## Figures\n\n";
@@ -511,6 +565,7 @@ std::string render_report(const ReproduceResult& r) {
                                                               "figures/sweep.png") != r.figure_files.end()
                                                         ? "figures/sweep.png"
                                                         : "");
+  if (r.uncertainty) s += uncertainty_section(r);
   s += figures_section(r);
   s += runs_section(r);
   return s;

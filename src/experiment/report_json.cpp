@@ -70,6 +70,15 @@ std::string render_summary_json(const ReproduceResult& r) {
       if (t.has_subject) e["with_subject"] = t.with_subject;
       t7[c] = e;
     }
+    if (r.uncertainty) {  // beside each figure, its interval over the calibrated sample: "me_pct_interval"
+      for (const auto& uc : r.uncertainty->controllers) {
+        for (const auto& [key, iv] : uc.table7) {
+          const auto dot = key.find('.');
+          t7[uc.controller][key.substr(0, dot)][key.substr(dot + 1) + "_interval"] = {
+              {"median", iv.median}, {"p05", iv.p05}, {"p95", iv.p95}};
+        }
+      }
+    }
     j["table7"] = t7;
   }
   nlohmann::json chat = nlohmann::json::object();
@@ -120,6 +129,23 @@ std::string render_summary_json(const ReproduceResult& r) {
                  {"control_period_s", r.control_period_s},
                  {"controllers", o.controllers},
                  {"subjects", o.subjects}};
+  if (r.uncertainty) {
+    const UncertaintyResult& u = *r.uncertainty;
+    nlohmann::json uj = {{"sample", u.sample_file}, {"robots", u.sets}, {"seeds_per_robot", u.seeds},
+                         {"runs", u.runs}, {"stopped_runs", u.stopped_runs}};  // no time: reproducible
+    for (const auto& uc : u.controllers) {
+      nlohmann::json figs = nlohmann::json::array();
+      int covered = 0;
+      for (const auto& f : uc.figures) {
+        covered += f.covers();
+        figs.push_back({{"name", f.name}, {"paper_bs_smc", f.paper}, {"median", f.interval.median},
+                        {"p05", f.interval.p05}, {"p95", f.interval.p95}, {"paper_is_upper_bound", f.upper_bound},
+                        {"covers_paper", f.covers()}});
+      }
+      uj["controllers"][uc.controller] = {{"figures", figs}, {"covered", covered}, {"of", uc.figures.size()}};
+    }
+    j["uncertainty"] = uj;
+  }
   j["warnings"] = r.warnings;
   j["figures"] = r.figure_files;
   return j.dump(2) + "\n";

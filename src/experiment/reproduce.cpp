@@ -23,6 +23,7 @@
 #include "softankle/experiment/output.hpp"
 #include "softankle/runtime/scenario_run.hpp"
 #include "softankle/experiment/figures.hpp"
+#include "softankle/experiment/calibrate.hpp"
 #include "softankle/experiment/report.hpp"
 #include "softankle/model/kinematics.hpp"
 
@@ -191,6 +192,7 @@ RunRecord execute(const RunJob& job, const ReproduceOptions& o, const Experiment
   const sim::Scenario& sc = scenarios.of(job.experiment, job.subject);
   SimulateRequest req;
   req.controller = job.controller;
+  req.overrides = o.model_overrides;
   const SimulateOutcome out = simulate(sc, req, maker);
   const std::span<const runtime::LogRecord> rows = out.active_rows();
   *control_period_s = out.setup.truth.integrator.control_period_s;
@@ -510,6 +512,16 @@ std::vector<double> parse_frequency_list(const std::string& spec) {
 
 void validate(const ReproduceOptions& o) {
   check_overrides(o.overrides);
+  config::check_overrides(o.model_overrides);
+  for (const auto& m : o.model_overrides) {
+    if (!(m.key.rfind("robot.", 0) == 0 || m.key.rfind("truth.", 0) == 0 || m.key.rfind("subjects.", 0) == 0)) {
+      throw Error(Problem{"", m.key, m.value, "an override of robot, truth or subjects (the experiments' scenarios "
+                                              "and controllers are their own)"});
+    }
+  }
+  if (!(1 <= o.uncertainty_seeds && o.uncertainty_seeds <= 100)) {
+    throw Error(Problem{"", "uncertainty_seeds", std::to_string(o.uncertainty_seeds), "1 .. 100"});
+  }
   const Protocol& a = o.analysis;
   require(a.chattering_cutoff_hz > 0.0, "chattering_cutoff_hz", a.chattering_cutoff_hz, "> 0 Hz");
   require(0.0 < a.step_band_fraction && a.step_band_fraction < 1.0, "step_band_fraction", a.step_band_fraction,
@@ -641,29 +653,16 @@ SweepResult sweep_frequency(const ReproduceOptions& o, const runtime::Controller
   return sweep(o, scenarios, maker, progress);
 }
 
-ReproduceResult reproduce(const ReproduceOptions& options, const runtime::ControllerMaker& maker,
-                          const ReproduceProgress& progress) {
-  validate(options);
-  const auto t0 = std::chrono::steady_clock::now();
-  ReproduceResult res;
-  res.options = options;
-  res.version = SOFTANKLE_VERSION;
+namespace {
+
+// The runs of one reproduction into res->runs: independent, each seeded from the protocol's seed and its own
+// identity (the subject), so the result does not depend on which thread runs what. Longest first for an even load;
+// stored in plan order.
+void run_all(const ExperimentScenarios& scenarios, const runtime::ControllerMaker& maker,
+             const ReproduceProgress& progress, ReproduceResult* out) {
+  ReproduceResult& res = *out;
   const ReproduceOptions& o = res.options;
-  // The experiments come from their scenario files, the flags' overrides applied.
-  const ExperimentScenarios scenarios = load_experiment_scenarios(o.scenario_dir, o.subjects, o.overrides);
-  res.protocol = protocol_of(scenarios, o.analysis);
   const Protocol& protocol = res.protocol;
-
-  // Nothing old beside the new: a new or empty directory, or --overwrite (what reproduce writes is removed first).
-  prepare_output_dir(o.out_dir, {"report.md", "summary.json", "logs", "figures"}, o.overwrite);
-  if (o.write_logs) {
-    std::error_code ec;
-    fs::create_directories(fs::path(o.out_dir) / "logs", ec);
-    if (ec) throw Error(Problem{(fs::path(o.out_dir) / "logs").string(), "", "", "", 0, "cannot create: " + ec.message()});
-  }
-
-  // The runs: independent, each seeded from the protocol's seed and its own identity (the subject), so the result
-  // does not depend on which thread runs what. Longest first for an even load; stored in plan order.
   const std::vector<RunJob> jobs = plan_runs(o);
   std::vector<std::size_t> order(jobs.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
@@ -694,9 +693,55 @@ ReproduceResult reproduce(const ReproduceOptions& options, const runtime::Contro
                              "; its figures are of the run up to there (marked †)");
     }
   }
+}
+
+}  // namespace
+
+ReproduceResult run_experiments(const ReproduceOptions& options, const runtime::ControllerMaker& maker,
+                                const ReproduceProgress& progress) {
+  ReproduceOptions o = options;
+  if (o.out_dir.empty() && !o.write_logs) o.out_dir = ".";  // nothing is written
+  validate(o);
+  const auto t0 = std::chrono::steady_clock::now();
+  ReproduceResult res;
+  res.options = o;
+  res.version = SOFTANKLE_VERSION;
+  const ExperimentScenarios scenarios = load_experiment_scenarios(o.scenario_dir, o.subjects, o.overrides);
+  res.protocol = protocol_of(scenarios, o.analysis);
+  run_all(scenarios, maker, progress, &res);
+  res.runs_wall_s = seconds_since(t0);
+  res.total_wall_s = res.runs_wall_s;
+  return res;
+}
+
+ReproduceResult reproduce(const ReproduceOptions& options, const runtime::ControllerMaker& maker,
+                          const ReproduceProgress& progress) {
+  validate(options);
+  const auto t0 = std::chrono::steady_clock::now();
+  ReproduceResult res;
+  res.options = options;
+  res.version = SOFTANKLE_VERSION;
+  const ReproduceOptions& o = res.options;
+  // The experiments come from their scenario files, the flags' overrides applied.
+  const ExperimentScenarios scenarios = load_experiment_scenarios(o.scenario_dir, o.subjects, o.overrides);
+  res.protocol = protocol_of(scenarios, o.analysis);
+  // The sample is read before anything is written or run, so that a bad calibration directory fails at once.
+  std::optional<CalibrationSample> sample;
+  if (!o.uncertainty_dir.empty()) sample = load_calibration_sample(o.uncertainty_dir);
+
+  // Nothing old beside the new: a new or empty directory, or --overwrite (what reproduce writes is removed first).
+  prepare_output_dir(o.out_dir, {"report.md", "summary.json", "logs", "figures"}, o.overwrite);
+  if (o.write_logs) {
+    std::error_code ec;
+    fs::create_directories(fs::path(o.out_dir) / "logs", ec);
+    if (ec) throw Error(Problem{(fs::path(o.out_dir) / "logs").string(), "", "", "", 0, "cannot create: " + ec.message()});
+  }
+  run_all(scenarios, maker, progress, &res);
   res.runs_wall_s = seconds_since(t0);
 
   if (!o.sweep_frequencies_hz.empty()) res.sweep = sweep(o, scenarios, maker, progress);
+  if (sample) res.uncertainty = run_uncertainty(o, *sample, maker, progress);
+
 
   const auto tf = std::chrono::steady_clock::now();
   if (o.figures) res.figure_files = write_figures(res, o.out_dir, o.jobs, &res.warnings);

@@ -107,15 +107,16 @@ RobustnessResult robustness_of(const StudyTable& table) {
       }
       return tm;
     };
-    // A run stopped before its evaluated window has no figures (no samples): its half of the case has none either,
-    // rather than the zeros of an empty window.
+    // A run the supervisor stopped did not run its course: its half of the case (without or with subjects) has no
+    // figures, rather than those of a run cut short (a stop just inside the evaluated window divides by a desired
+    // range of almost nothing: millions of %). The stops are counted by rule beside the figures.
     const auto figures_of = [&](const std::vector<std::size_t>& tasks, bool* unevaluated) -> std::array<double, 3> {
       if (tasks.empty()) return {kNaN, kNaN, kNaN};
       std::vector<TrackingMetrics> ms;
       std::vector<std::array<double, 2>> ranges;
       for (const std::size_t k : tasks) {
         const auto n = rows[k]->metrics.find("samples");
-        if (n == rows[k]->metrics.end() || n->second <= 0.0) {
+        if (!rows[k]->completed || n == rows[k]->metrics.end() || n->second <= 0.0) {
           *unevaluated = true;
           return {kNaN, kNaN, kNaN};
         }
@@ -299,14 +300,14 @@ RobustnessFiles write_robustness(const RobustnessResult& r, const std::string& d
     if (c.failed > 0) md += fmt::format("; {} run(s) failed (their cases have no figures)", c.failed);
     md += ".";
     if (c.unevaluated > 0) {
-      md += fmt::format(" {} of its {} cases have a run stopped before its evaluated window began: that half of the "
-                        "case (without or with subjects) has no figures and is left out of the distributions above, "
-                        "which are therefore of the cases the supervisor let run.",
+      md += fmt::format(" {} of its {} cases have a run the supervisor stopped: that half of the case (without or "
+                        "with subjects) has no figures and is left out of the distributions above, which are "
+                        "therefore of the runs the supervisor let finish.",
                         c.unevaluated, c.cases.size());
     }
     md += "\n";
   }
-  md += "\nA run stopped within its evaluated window keeps the figures of the run up to the stop.\n\n";
+  md += "\n";
   md += "## Worst cases\n\nThe case behind each figure's worst value: its seed and sampled parameters.\n\n";
   std::vector<std::string> keys;
   for (const auto& c : r.controllers) {

@@ -28,43 +28,25 @@ namespace softankle::experiment {
 
 namespace fs = std::filesystem;
 
-namespace {
-
-std::string number_text(double v) { return fmt::format("{}", v); }  // the shortest text that reads back the same
-
-std::string repeated(double v, int repeat) {
-  if (repeat <= 1) return number_text(v);
-  std::string s = "[";
-  for (int i = 0; i < repeat; ++i) {
-    if (i > 0) s.append(", ");
-    s.append(number_text(v));
-  }
-  return s + "]";
-}
-
-/// The samples' values, sample-major: values[j][p] for sample j and parameter p.
-std::vector<std::vector<std::string>> draw_samples(const config::StudySpec& spec) {
-  std::vector<std::vector<std::string>> out;
-  if (spec.sample_method == "none") return {{}};
-  const auto n = static_cast<std::size_t>(spec.sample_count);
-  const std::size_t k = spec.sampled.size();
-  Rng rng(spec.sample_seed);
+std::vector<std::vector<double>> unit_samples(const std::string& method, std::size_t n, std::size_t k,
+                                              std::uint64_t seed) {
+  Rng rng(seed);
   std::vector<std::vector<double>> u(n, std::vector<double>(k));
-  if (spec.sample_method == "random") {
+  if (method == "random") {
     for (std::size_t j = 0; j < n; ++j) {
       for (std::size_t p = 0; p < k; ++p) u[j][p] = rng.uniform();
     }
-  } else if (spec.sample_method == "sobol") {
+  } else if (method == "sobol") {
     // Sobol's low-discrepancy sequence (Boost.Random, Joe and Kuo's direction numbers) from its point number `seed`:
     // seed 0 starts at the origin, the default 1 skips it. Boost's generator begins after the origin (its point 0 is
     // the sequence's point 1); point j's coordinates are its next k numbers.
     boost::random::sobol gen(k);
     const double scale = 1.0 / (static_cast<double>(gen.max()) + 1.0);
     std::size_t j = 0;
-    if (spec.sample_seed == 0) {
+    if (seed == 0) {
       j = 1;  // u[0] is the origin (zeros)
     } else {
-      gen.seed(spec.sample_seed - 1);
+      gen.seed(seed - 1);
     }
     for (; j < n; ++j) {
       for (std::size_t p = 0; p < k; ++p) u[j][p] = static_cast<double>(gen()) * scale;
@@ -79,11 +61,24 @@ std::vector<std::vector<std::string>> draw_samples(const config::StudySpec& spec
       }
     }
   }
+  return u;
+}
+
+namespace {
+
+std::string number_text(double v) { return fmt::format("{}", v); }  // the shortest text that reads back the same
+
+/// The samples' values, sample-major: values[j][p] for sample j and parameter p.
+std::vector<std::vector<std::string>> draw_samples(const config::StudySpec& spec) {
+  std::vector<std::vector<std::string>> out;
+  if (spec.sample_method == "none") return {{}};
+  const auto n = static_cast<std::size_t>(spec.sample_count);
+  const std::size_t k = spec.sampled.size();
+  const std::vector<std::vector<double>> u = unit_samples(spec.sample_method, n, k, spec.sample_seed);
   out.resize(n);
   for (std::size_t j = 0; j < n; ++j) {
     for (std::size_t p = 0; p < k; ++p) {
-      const auto& s = spec.sampled[p];
-      out[j].push_back(repeated(s.from + (s.to - s.from) * u[j][p], s.repeat));
+      out[j].push_back(spec.sampled[p].text(spec.sampled[p].at(u[j][p])));
     }
   }
   return out;
@@ -402,12 +397,6 @@ namespace softankle::experiment {
 
 namespace {
 
-std::string shell_quote(const std::string& s) {
-  std::string q = "'";
-  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return q + "'";
-}
-
 std::string meta_value(SQLite::Database& db, const std::string& key) {
   SQLite::Statement q(db, "SELECT value FROM meta WHERE key = ?");
   q.bind(1, key);
@@ -421,13 +410,48 @@ void set_meta(SQLite::Database& db, const std::string& key, const std::string& v
   put.exec();
 }
 
+}  // namespace
+
+std::string shell_quote(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
 std::string self_path() {
   std::error_code ec;
   const fs::path p = fs::read_symlink("/proc/self/exe", ec);
   return ec ? std::string("softankle") : p.string();
 }
 
-}  // namespace
+std::string submit_slurm_array(const SlurmArrayJob& job, const std::string& script_path, const std::string& sbatch) {
+  std::string script = "#!/bin/bash\n";
+  script += "# " + job.comment + "\n";
+  script += fmt::format("#SBATCH --job-name={}\n", shell_quote(job.name));
+  script += fmt::format("#SBATCH --array={}\n", job.array);
+  script += fmt::format("#SBATCH --output={}\n", job.output);
+  script += "#SBATCH --ntasks=1\n#SBATCH --cpus-per-task=1\n";
+  if (!job.partition.empty()) script += fmt::format("#SBATCH --partition={}\n", job.partition);
+  script += "set -euo pipefail\n";
+  script += job.body;
+  write_file(script_path, script);
+  std::error_code ec;
+  fs::permissions(script_path, fs::perms::owner_exec | fs::perms::group_exec, fs::perm_options::add, ec);
+  const std::string cmd = shell_quote(sbatch) + " --parsable " + shell_quote(script_path) + " 2>&1";
+  std::FILE* p = ::popen(cmd.c_str(), "r");
+  if (p == nullptr) throw Error("cannot run " + sbatch);
+  std::string out;
+  char buf[512];
+  while (std::fgets(buf, sizeof buf, p) != nullptr) out += buf;
+  const int st = ::pclose(p);
+  while (!out.empty() && (out.back() == '\n' || out.back() == '\r')) out.pop_back();
+  if (st != 0) {
+    throw Error(Problem{script_path, "", "", "", 0,
+                        fmt::format("{} refused the job array (exit {}): {}", sbatch, WEXITSTATUS(st),
+                                    out.empty() ? "no message" : out)});
+  }
+  return out.substr(0, out.find(';'));  // --parsable: "ID" or "ID;cluster"
+}
 
 SlurmSubmission submit_study_slurm(const config::StudySpec& spec, const SlurmOptions& options) {
   if (options.tasks_per_job < 1 || options.tasks_per_job > 100000) {
@@ -465,41 +489,24 @@ SlurmSubmission submit_study_slurm(const config::StudySpec& spec, const SlurmOpt
   fs::create_directories(dir / "shards", ec);
   const std::string softankle = options.softankle.empty() ? self_path() : options.softankle;
   const std::string study_file = fs::absolute(spec.file).lexically_normal().string();
-  std::string script = "#!/bin/bash\n";
-  script += fmt::format("# softankle study {}: {} tasks, {} per array task (docs/studies.md)\n", spec.name, n, k);
-  script += fmt::format("#SBATCH --job-name={}\n", shell_quote("softankle-" + spec.name));
-  script += fmt::format("#SBATCH --array={}\n", array);
-  script += fmt::format("#SBATCH --output={}\n", (dir / "slurm" / "%A_%a.out").string());
-  script += "#SBATCH --ntasks=1\n#SBATCH --cpus-per-task=1\n";
-  if (!options.partition.empty()) script += fmt::format("#SBATCH --partition={}\n", options.partition);
-  script += "set -euo pipefail\n";
-  script += fmt::format("K={}\nN={}\n", k, n);
+  SlurmArrayJob job;
+  job.comment = fmt::format("softankle study {}: {} tasks, {} per array task (docs/studies.md)", spec.name, n, k);
+  job.name = "softankle-" + spec.name;
+  job.array = array;
+  job.output = (dir / "slurm" / "%A_%a.out").string();
+  job.partition = options.partition;
   // Array task i runs the study's tasks i, i + C, i + 2C, ... (C array tasks in all, about K tasks each): strided,
   // so that each array task gets a share of every part of the study and they end together.
-  script += fmt::format("C={}\n", chunks);
-  script += fmt::format("exec {} study run {} --out {}/\"$SLURM_ARRAY_TASK_ID\" --range \"$SLURM_ARRAY_TASK_ID:$N\" "
-                        "--stride \"$C\" --jobs 1 --quiet\n",
-                        shell_quote(softankle), shell_quote(study_file), shell_quote((dir / "shards").string()));
+  job.body = fmt::format("K={}\nN={}\nC={}\n", k, n, chunks);
+  job.body += fmt::format("exec {} study run {} --out {}/\"$SLURM_ARRAY_TASK_ID\" --range \"$SLURM_ARRAY_TASK_ID:$N\" "
+                          "--stride \"$C\" --jobs 1 --quiet\n",
+                          shell_quote(softankle), shell_quote(study_file), shell_quote((dir / "shards").string()));
   const std::string subs = meta_value(*db, "submissions");
   const int number = subs.empty() ? 1 : std::stoi(subs) + 1;  // array-1.sbatch, then array-2.sbatch for a resubmission
   const std::string path = (dir / "slurm" / fmt::format("array-{}.sbatch", number)).string();
-  write_file(path, script);
-  fs::permissions(path, fs::perms::owner_exec | fs::perms::group_exec, fs::perm_options::add, ec);
-  const std::string cmd = shell_quote(options.sbatch) + " --parsable " + shell_quote(path) + " 2>&1";
-  std::FILE* p = ::popen(cmd.c_str(), "r");
-  if (p == nullptr) throw Error("cannot run " + options.sbatch);
-  std::string out;
-  char buf[512];
-  while (std::fgets(buf, sizeof buf, p) != nullptr) out += buf;
-  const int st = ::pclose(p);
-  while (!out.empty() && (out.back() == '\n' || out.back() == '\r')) out.pop_back();
-  if (st != 0) {
-    throw Error(Problem{path, "", "", "", 0,
-                        fmt::format("{} refused the job array (exit {}): {}", options.sbatch, WEXITSTATUS(st),
-                                    out.empty() ? "no message" : out)});
-  }
+  const std::string out = submit_slurm_array(job, path, options.sbatch);
   SlurmSubmission s;
-  s.job_id = out.substr(0, out.find(';'));  // --parsable: "ID" or "ID;cluster"
+  s.job_id = out;
   s.script = path;
   s.array_tasks = count;
   set_meta(*db, "submissions", std::to_string(number));

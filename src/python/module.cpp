@@ -11,6 +11,7 @@
 #include <charconv>
 #include <limits>
 #include <string_view>
+#include <tuple>
 #include <cmath>
 #include <cstdint>
 #include <fstream>
@@ -31,6 +32,8 @@
 #include "softankle/core/input_file.hpp"
 #include "softankle/core/types.hpp"
 #include "softankle/experiment/report.hpp"
+#include "softankle/config/uncertainty.hpp"
+#include "softankle/experiment/calibrate.hpp"
 #include "softankle/experiment/reproduce.hpp"
 #include "softankle/experiment/simulate.hpp"
 #include "softankle/experiment/identify.hpp"
@@ -272,7 +275,8 @@ py::tuple simulate(const std::optional<std::string>& scenario_path, const std::o
 std::string reproduce(const std::string& out_dir, bool overwrite, const std::vector<std::string>& controllers,
                       const std::vector<int>& subjects, const std::vector<std::string>& experiments,
                       std::optional<std::uint64_t> seed, std::optional<double> frequency_hz,
-                      std::optional<int> periods, unsigned jobs, bool figures, bool write_logs) {
+                      std::optional<int> periods, unsigned jobs, bool figures, bool write_logs,
+                      const std::string& uncertainty_dir, int uncertainty_seeds) {
   experiment::ReproduceOptions o;
   o.out_dir = out_dir;
   o.overwrite = overwrite;
@@ -298,6 +302,8 @@ std::string reproduce(const std::string& out_dir, bool overwrite, const std::vec
   o.jobs = jobs;
   o.figures = figures;
   o.write_logs = write_logs;
+  o.uncertainty_dir = uncertainty_dir;
+  o.uncertainty_seeds = uncertainty_seeds;
   py::gil_scoped_release release;
   const auto r = experiment::reproduce(o, config::default_controller_maker());
   return r.summary_path;
@@ -852,5 +858,40 @@ PYBIND11_MODULE(_softankle, m) {
         py::arg("out_dir"), py::arg("overwrite"), py::arg("keep_log"));
   m.def("reproduce", &reproduce, py::arg("out_dir"), py::arg("overwrite"), py::arg("controllers"),
         py::arg("subjects"), py::arg("experiments"), py::arg("seed"), py::arg("frequency_hz"), py::arg("periods"),
-        py::arg("jobs"), py::arg("figures"), py::arg("write_logs"));
+        py::arg("jobs"), py::arg("figures"), py::arg("write_logs"), py::arg("uncertainty_dir"),
+        py::arg("uncertainty_seeds"));
+  m.def("shipped_calibration_dir", &experiment::shipped_calibration_dir);
+  m.def("uncertain_parameters", [](const std::string& ranges) {
+    const std::vector<config::SampledParameter> ps =
+        ranges.empty() ? experiment::uncertain_parameters() : config::load_uncertainty(ranges);
+    py::list out;
+    for (const auto& p : ps) {
+      py::dict d;
+      d["key"] = p.key;
+      d["from"] = p.from;
+      d["to"] = p.to;
+      d["scale"] = p.log_scale ? "log" : "uniform";
+      d["repeat"] = p.repeat;
+      d["unit"] = p.unit;
+      d["source"] = p.source;
+      out.append(d);
+    }
+    return out;
+  }, py::arg("ranges"));
+  m.def("calibrate", [](const std::string& out_dir, bool overwrite, std::size_t sets, double accept,
+                        std::uint64_t seed, std::optional<int> periods, const std::string& ranges, unsigned jobs) {
+    experiment::CalibrationOptions o;
+    o.out_dir = out_dir;
+    o.overwrite = overwrite;
+    o.sets = sets;
+    o.accept_fraction = accept;
+    o.seed = seed;
+    if (periods) o.overrides.periods = *periods;
+    if (!ranges.empty()) o.parameters = config::load_uncertainty(ranges);
+    o.jobs = jobs;
+    py::gil_scoped_release release;
+    const experiment::CalibrationResult r = experiment::calibrate(o, config::default_controller_maker());
+    return std::make_tuple(r.json, r.report_path, r.sample_path);
+  }, py::arg("out_dir"), py::arg("overwrite"), py::arg("sets"), py::arg("accept"), py::arg("seed"),
+     py::arg("periods"), py::arg("ranges"), py::arg("jobs"));
 }

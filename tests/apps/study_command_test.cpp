@@ -62,6 +62,20 @@ TEST(StudyCommand, AFailedTaskExitsOneABadFileTwo) {
   EXPECT_FALSE(std::filesystem::exists(d.path / "bad"));
 }
 
+// `calibrate --ranges FILE` reads the uncertain parameters from FILE: a bad one exits 2 naming its problems, before
+// any robot runs or any file is written.
+TEST(CalibrateCommand, ABadRangesFileExitsTwoNamingItsProblems) {
+  TempDir d;
+  std::ofstream(d.path / "ranges.yaml") << "parameters:\n  - {key: truth.mass_scale, from: 1.3, to: 1.0, source: x}\n"
+                                           "  - {key: robot.effects.pulley_mu, from: 0.1, to: 0.2, scale: log}\n";
+  const ShellResult bad = run_shell(kCli + " calibrate --ranges " + (d.path / "ranges.yaml").string() + " --out " +
+                                    d.str() + "/cal --quiet 2>&1");
+  EXPECT_EQ(bad.code, 2) << bad.out;
+  EXPECT_NE(bad.out.find("parameters[0].to"), std::string::npos) << bad.out;
+  EXPECT_NE(bad.out.find("parameters[1].source"), std::string::npos) << bad.out;
+  EXPECT_FALSE(std::filesystem::exists(d.path / "cal"));
+}
+
 // `study report DIR` after the shipped grid's first tasks, and `robustness` end to end on a small preset: its page,
 // its JSON (one controller, its cases), its figures.
 TEST(StudyCommand, ReportAndRobustnessRunEndToEnd) {

@@ -230,6 +230,19 @@ TEST(Robustness, TableSevensFiguresAreTheWorstOfTheRowsAsPercentOfTheRange) {
     for (const auto& k : c.cases) EXPECT_LE(k.figures[f], c.cases[c.figures[f].worst].figures[f]);
     EXPECT_DOUBLE_EQ(c.figures[f].distribution.max, c.cases[c.figures[f].worst].figures[f]);
   }
+  // A run the supervisor stopped gives its half of the case no figures (not those of a run cut short), and the
+  // stop is counted with its rule.
+  StudyTable stopped = table;
+  stopped.rows[4].completed = false;  // case 0, with a subject
+  stopped.rows[4].supervisor_rule = "velocity-limit";
+  const RobustnessResult rs = robustness_of(stopped);
+  const auto& cs = rs.controllers[0];
+  EXPECT_EQ(cs.stopped, c.stopped + 1);
+  EXPECT_EQ(cs.unevaluated, c.unevaluated + 1);
+  EXPECT_EQ(cs.stop_rules.at("velocity-limit"), 1u);
+  EXPECT_DOUBLE_EQ(cs.cases[0].figures[0], c.cases[0].figures[0]);  // its half without a subject is as it was
+  for (std::size_t f = 3; f < 6; ++f) EXPECT_TRUE(std::isnan(cs.cases[0].figures[f])) << f;
+  for (std::size_t f = 0; f < 6; ++f) EXPECT_DOUBLE_EQ(cs.cases[1].figures[f], c.cases[1].figures[f]);
   const auto files = write_robustness(r, o.out_dir);
   EXPECT_TRUE(is_png(fs::path(o.out_dir) / "figures" / "robustness.png"));
   const std::string page = read(files.page);

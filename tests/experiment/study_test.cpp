@@ -6,15 +6,18 @@
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <cmath>
 #include <set>
 #include <sstream>
 #include <string>
 
 #include "softankle/config/loader.hpp"
 #include "softankle/config/study.hpp"
+#include "softankle/config/uncertainty.hpp"
 #include "softankle/core/error.hpp"
 #include "support/problems.hpp"
 #include "softankle/experiment/simulate.hpp"
@@ -94,6 +97,106 @@ TEST(StudyFile, ALatinHypercubePutsOneSampleInEachStratumAndIsFixedByItsSeed) {
     EXPECT_EQ(a[i].overrides[1].value.front(), '[');  // repeat 2: [v, v]
   }
   EXPECT_EQ(strata.size(), 10u);
+}
+
+// `sample.uncertainty: shipped` draws config/uncertainty.yaml's parameters (the calibration's ranges) before the
+// study's own; a log-scale range puts one sample in each of its strata in log(value), and the file's text becomes
+// part of the study's definition (a changed range is a changed study).
+TEST(StudyFile, TheRobustnessStudyDrawsTheCalibrationsRangesLogScaledWhereTheyAre) {
+  const auto s = config::load_study(config::default_study_dir() + "/robustness.yaml");
+  const auto ranges = config::load_uncertainty(config::default_uncertainty_file());
+  ASSERT_GE(ranges.size(), 8u);
+  ASSERT_EQ(s.sampled.size(), ranges.size() + 4);
+  EXPECT_EQ(s.uncertainty_file, config::default_uncertainty_file());
+  EXPECT_NE(s.text.find("# --- sample.uncertainty: uncertainty.yaml"), std::string::npos);
+  std::size_t logs = 0;
+  for (std::size_t k = 0; k < ranges.size(); ++k) {
+    EXPECT_EQ(s.sampled[k].key, ranges[k].key);
+    EXPECT_EQ(s.sampled[k].from, ranges[k].from);
+    EXPECT_EQ(s.sampled[k].to, ranges[k].to);
+    EXPECT_EQ(s.sampled[k].log_scale, ranges[k].log_scale);
+    logs += ranges[k].log_scale ? 1 : 0;
+  }
+  EXPECT_EQ(s.sampled[ranges.size()].key, "truth.muscle_spread");
+  ASSERT_GT(logs, 0u);
+  const auto tasks = expand_study(s);
+  const std::size_t samples = static_cast<std::size_t>(s.sample_count);
+  for (std::size_t k = 0; k < ranges.size(); ++k) {
+    const auto& p = ranges[k];
+    std::set<int> strata;
+    for (std::size_t j = 0; j < samples; ++j) {
+      const std::size_t i = j * s.seeds.size();  // the first scenario and controller: sample j, its first seed
+      ASSERT_EQ(tasks[i].overrides[k].key, p.key);
+      std::string text = tasks[i].overrides[k].value;
+      if (p.repeat > 1) {
+        ASSERT_EQ(text.front(), '[') << text;
+        text = text.substr(1, text.find(',') - 1);
+      }
+      const double v = std::stod(text);
+      ASSERT_GE(v, p.from) << p.key;
+      ASSERT_LE(v, p.to) << p.key;
+      const double u = p.log_scale ? std::log(v / p.from) / std::log(p.to / p.from) : (v - p.from) / (p.to - p.from);
+      strata.insert(std::min(static_cast<int>(u * static_cast<double>(samples)), static_cast<int>(samples) - 1));
+    }
+    EXPECT_EQ(strata.size(), samples) << p.key << ": one sample per stratum of its scale";
+  }
+}
+
+TEST(StudyFile, AnUncertaintyFilesProblemsAreNamed) {
+  TempDir d;
+  const auto bad = write(d.path / "ranges.yaml",
+                         "parameters:\n"
+                         "  - {key: truth.mass_scale, from: 1.3, to: 1.0, source: x}\n"
+                         "  - {key: robot.effects.pulley_mu, from: 0, to: 0.2, scale: log, source: x}\n"
+                         "  - {key: robot.effects.pulley_mu, from: 0.1, to: 0.2, scale: cubic, source: x}\n"
+                         "  - {key: truth.valve_time_constant_scale, from: 1, to: 2}\n"
+                         "  - {key: robt.x, from: 1, to: 2, source: x}\n");
+  std::set<std::string> keys;
+  for (const auto& p : problems_of([&] { config::load_uncertainty(bad); })) keys.insert(p.key);
+  for (const char* k : {"parameters[0].to", "parameters[1].from", "parameters[2].key", "parameters[2].scale",
+                        "parameters[3].source", "parameters[4].key"}) {
+    EXPECT_TRUE(keys.count(k)) << k << " not among the problems";
+  }
+  // A study naming it says which of its keys failed, and so does one naming a file that is not there.
+  for (const std::string& ranges : {std::string("ranges.yaml"), std::string("missing.yaml")}) {
+    const auto study = write(d.path / "s.yaml",
+                             "name: s\nscenarios: [step]\ncontrollers: [bs-smc]\nseeds: [1]\n"
+                             "sample:\n  method: random\n  count: 2\n  uncertainty: " + ranges + "\n");
+    const auto ps = problems_of([&] { config::load_study(study); });
+    ASSERT_EQ(ps.size(), 1u) << ranges;
+    EXPECT_EQ(ps[0].key, "sample.uncertainty") << ranges;
+  }
+  // A good file alone is a whole sample: no `parameters` needed.
+  const auto good = write(d.path / "good.yaml", "parameters:\n  - {key: truth.mass_scale, from: 1.0, to: 1.3, "
+                                                "source: the platform's fixings}\n");
+  const auto study = write(d.path / "g.yaml", "name: g\nscenarios: [step]\ncontrollers: [bs-smc]\nseeds: [1]\n"
+                                              "sample:\n  method: random\n  count: 3\n  uncertainty: good.yaml\n");
+  const auto s = config::load_study(study);
+  ASSERT_EQ(s.sampled.size(), 1u);
+  EXPECT_EQ(expand_study(s).size(), 3u);
+}
+
+// The unit-cube samples behind a study's and the calibration's draws: every coordinate's n strata hold one point
+// each, the coordinates are shuffled independently, and the seed fixes them.
+TEST(StudyFile, EveryCoordinateOfALatinHypercubeHoldsOnePointPerStratum) {
+  const std::size_t n = 37, dims = 5;
+  const auto pts = unit_samples("latin-hypercube", n, dims, 7);
+  ASSERT_EQ(pts.size(), n);
+  for (std::size_t p = 0; p < dims; ++p) {
+    std::set<std::size_t> strata;
+    for (const auto& x : pts) {
+      ASSERT_EQ(x.size(), dims);
+      EXPECT_GE(x[p], 0.0);
+      EXPECT_LT(x[p], 1.0);
+      strata.insert(static_cast<std::size_t>(std::floor(x[p] * static_cast<double>(n))));
+    }
+    EXPECT_EQ(strata.size(), n) << "coordinate " << p;
+  }
+  EXPECT_EQ(unit_samples("latin-hypercube", n, dims, 7), pts);
+  EXPECT_NE(unit_samples("latin-hypercube", n, dims, 8), pts);
+  int same = 0;  // the same stratum in coordinates 0 and 1: about once by chance, n times if not shuffled apart
+  for (const auto& x : pts) same += std::floor(x[0] * n) == std::floor(x[1] * n);
+  EXPECT_LT(same, 5);
 }
 
 TEST(Study, TheTableIsTheSameOnOneOrTwoThreadsAndAfterAResume) {

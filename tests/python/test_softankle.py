@@ -264,6 +264,57 @@ def test_reproduce_returns_the_summary_the_command_line_writes(tmp_path):
         sa.reproduce(experiments=["stairs"])
 
 
+def test_reproduce_over_the_shipped_calibration_gives_the_command_lines_intervals(tmp_path):
+    short = ["--experiments", "sine-no-subject", "--controllers", "bs-smc", "--periods", "1", "--frequency-hz", "0.25"]
+    cli("reproduce", "--out", tmp_path / "cli", *short, "--no-figures", "--no-logs", "--quiet", "--uncertainty")
+    expected = json.loads((tmp_path / "cli" / "summary.json").read_text())
+    got = sa.reproduce(experiments=["sine-no-subject"], controllers=["bs-smc"], periods=1, frequency_hz=0.25,
+                       uncertainty=True)
+    t = got["table7"]["bs-smc"]["no_subject"]
+    assert t["me_pct_interval"] == expected["table7"]["bs-smc"]["no_subject"]["me_pct_interval"]
+    assert t["me_pct_interval"]["p05"] < t["me_pct_interval"]["p95"]
+    assert got["uncertainty"]["robots"] >= 20 and got["uncertainty"]["controllers"]["bs-smc"]["of"] == 10
+    plain = sa.reproduce(experiments=["sine-no-subject"], controllers=["bs-smc"], periods=1, frequency_hz=0.25)
+    assert "me_pct_interval" not in plain["table7"]["bs-smc"]["no_subject"] and "uncertainty" not in plain
+    assert plain["table7"]["bs-smc"]["no_subject"]["me_pct"] == t["me_pct"]
+    with pytest.raises(sa.Error, match="sample.json"):
+        sa.reproduce(experiments=["sine-no-subject"], uncertainty=tmp_path / "nowhere")
+
+
+def test_calibrate_from_python_is_the_command_lines(tmp_path):
+    # A small calibration over two of the ranges (a file of the uncertainty form), short runs: the same robots,
+    # discrepancies and sample as the command's.
+    ranges = tmp_path / "ranges.yaml"
+    ranges.write_text("parameters:\n"
+                      "  - {key: truth.mass_scale, from: 1.05, to: 1.25, source: the platform's fixings}\n"
+                      "  - {key: robot.effects.muscle_damping_ns_per_m, from: 120, to: 250, scale: log, unit: N s/m,"
+                      " source: the sleeves}\n")
+    expected = json.loads(cli("calibrate", "--sets", 10, "--accept", 0.5, "--periods", 1, "--seed", 3, "--ranges",
+                              ranges, "--out", tmp_path / "cli", "--json", "--quiet").stdout)
+    got = sa.calibrate(tmp_path / "py", sets=10, accept=0.5, periods=1, seed=3, ranges=ranges, jobs=2)
+    def robots(c):  # every drawn robot's values, seed and discrepancy; the wall time and the folder differ
+        return [(s["values"], s["seed"], s["discrepancy"]) for s in c["sets"]]
+    assert robots(got) == robots(expected) and got["accepted"] == expected["accepted"]
+    assert [p["key"] for p in got["parameters"]] == ["truth.mass_scale", "robot.effects.muscle_damping_ns_per_m"]
+    sample = json.loads((tmp_path / "py" / "sample.json").read_text())
+    assert got["sample"] == sample and len(sample["robots"]) == len(got["accepted"]) >= 5
+    assert got["report"] == str(tmp_path / "py" / "report.md") and Path(got["report"]).is_file()
+    for s in got["sets"]:  # inside the ranges, the log-scale one too
+        v = s["values"]
+        assert 1.05 <= v["truth.mass_scale"] <= 1.25 and 120 <= v["robot.effects.muscle_damping_ns_per_m"] <= 250
+    shipped = sa.uncertain_parameters()
+    assert len(shipped) >= 8 and all(p["source"] for p in shipped)
+    assert {p["scale"] for p in shipped} == {"uniform", "log"}
+    assert sa.uncertain_parameters(ranges)[1] == {"key": "robot.effects.muscle_damping_ns_per_m", "from": 120.0,
+                                                  "to": 250.0, "scale": "log", "repeat": 1, "unit": "N s/m",
+                                                  "source": "the sleeves"}
+    with pytest.raises(sa.Error, match="--sets"):
+        sa.calibrate(sets=3)
+    ranges.write_text("parameters:\n  - {key: truth.mass_scale, from: 1.3, to: 1.0, source: x}\n")
+    with pytest.raises(sa.Error, match=r"parameters\[0\]\.to"):
+        sa.calibrate(ranges=ranges)
+
+
 # ---- the stubs and the examples ---------------------------------------------------------------------------------
 def test_the_stubs_name_every_public_name():
     stub = (Path(sa.__file__).parent / "__init__.pyi").read_text()

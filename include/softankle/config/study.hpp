@@ -6,6 +6,8 @@
 #include <string>
 #include <vector>
 
+#include "softankle/config/uncertainty.hpp"
+
 namespace softankle::config {
 
 /// One axis of the grid: an override key and its values, each as YAML text.
@@ -15,14 +17,6 @@ struct StudyAxis {
   /// Varies with the axis before it (a `keys:` entry's second and later keys): it takes that axis' value index and
   /// adds no combinations; its values are as many.
   bool linked = false;
-};
-
-/// One sampled parameter: uniform in [from, to], `repeat` > 1 sets it as a list of that many equal numbers (both axes
-/// of a gain: repeat 2 gives "[v, v]").
-struct StudySampled {
-  std::string key;
-  double from = 0.0, to = 1.0;
-  int repeat = 1;
 };
 
 struct StudySpec {
@@ -36,7 +30,9 @@ struct StudySpec {
   std::string sample_method = "none";      ///< "none", "random", "latin-hypercube", "sobol"
   int sample_count = 0;
   std::uint64_t sample_seed = 1;
-  std::vector<StudySampled> sampled;
+  /// `sample.uncertainty`'s parameters (when given) first, then `sample.parameters`.
+  std::vector<SampledParameter> sampled;
+  std::string uncertainty_file;            ///< `sample.uncertainty`, resolved ("" when not given)
   std::vector<std::string> metrics;        ///< metric names of a run's summary to keep; empty: all
   bool keep_logs = false;                  ///< `logs: true`: each task also writes its per-cycle log (DIR/logs/)
   /// Tasks: scenarios x controllers x grid combinations x samples (1 without sampling) x seeds.

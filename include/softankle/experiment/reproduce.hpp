@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "softankle/config/overrides.hpp"
 #include "softankle/experiment/metrics.hpp"
 #include "softankle/experiment/simulate.hpp"
 #include "softankle/sim/scenario.hpp"
@@ -187,6 +188,51 @@ struct ReproduceOptions {
   std::string json_path;                ///< also write summary.json here ("" = no)
   std::vector<double> sweep_frequencies_hz;  ///< non-empty: also sweep the sine without subject over these
   double breakdown_me_pct = 25.0;       ///< sweep: tracking breaks down above this worst-axis ME %
+  /// Changed values of the robot, its truth and the subjects ("robot.", "truth.", "subjects." overrides,
+  /// config/overrides.hpp) in every run: what `calibrate` and `--uncertainty` vary. Empty: the files as they are.
+  config::Overrides model_overrides;
+  /// `--uncertainty`: a calibration directory (its sample.json, docs/calibration.md); "" = none. The experiments
+  /// are then also run on every robot of the sample with uncertainty_seeds seeds each, and Table 7 and every figure
+  /// the paper publishes for BS-SMC are reported as median and 90 % interval beside the default robot's.
+  std::string uncertainty_dir;
+  int uncertainty_seeds = 1;            ///< seeds per robot of the sample, 1 .. 100 (each robot has its own)
+};
+
+/// A figure over a sample of robots: its median and 90 % interval (5th and 95th percentiles, linear
+/// interpolation between order statistics), of n values.
+struct Interval {
+  double median = 0.0, p05 = 0.0, p95 = 0.0;
+  std::size_t n = 0;
+};
+/// The interval of `values` (non-finite values are left out; n = 0 and NaNs when none is left).
+Interval interval_of(std::vector<double> values);
+
+/// One published figure's counterpart over the sample.
+struct FigureInterval {
+  std::string name;                     ///< e.g. "subject 3: actuator 2 ME [mm]"
+  double paper = 0.0;                   ///< the paper's BS-SMC figure
+  Interval interval;
+  bool upper_bound = false;             ///< the paper gives a bound (the step's delay "below 0.5 s")
+  /// The interval holds the paper's figure (a bound: some of the sample is within it).
+  bool covers() const noexcept {
+    return upper_bound ? interval.p05 <= paper : interval.p05 <= paper && paper <= interval.p95;
+  }
+};
+
+/// What `reproduce --uncertainty` adds: each controller's Table-7 figures and sine figures over the sample.
+struct UncertaintyResult {
+  std::string sample_file;              ///< the calibration sample read
+  std::size_t sets = 0, seeds = 0;      ///< robots of the sample, seeds per robot
+  std::size_t runs = 0, stopped_runs = 0;  ///< runs made; of them stopped by the supervisor (their figures kept)
+  double wall_s = 0.0;
+  struct Controller {
+    std::string controller;
+    /// Table 7: "no_subject.me_pct", "with_subject.rmsd_deg", ... (table7_row's keys), with every robot's value.
+    std::vector<std::pair<std::string, Interval>> table7;
+    std::vector<std::pair<std::string, std::vector<double>>> table7_values;
+    std::vector<FigureInterval> figures;  ///< Tables 1, 2, 4, 5, the step, the resistance test; the paper's BS-SMC beside
+  };
+  std::vector<Controller> controllers;
 };
 
 /// Checks the options (names, subject ids, overrides, analysis); throws softankle::Error with a clear message.
@@ -199,6 +245,7 @@ struct ReproduceResult {
   double control_period_s = 0.0;
   std::vector<RunRecord> runs;          ///< experiment-major in the order of options.experiments, then controllers
   std::optional<SweepResult> sweep;
+  std::optional<UncertaintyResult> uncertainty;  ///< with --uncertainty
   std::vector<std::string> warnings;    ///< e.g. figures skipped
   std::vector<std::string> figure_files;  ///< written, relative to out_dir
   std::string report_path, summary_path;  ///< absolute or as given
@@ -215,6 +262,12 @@ using ReproduceProgress = std::function<void(std::size_t done, std::size_t total
 /// Throws softankle::Error for bad options or scenario files, a run that fails or a file that cannot be written.
 ReproduceResult reproduce(const ReproduceOptions& options, const runtime::ControllerMaker& maker,
                           const ReproduceProgress& progress = {});
+
+/// The runs alone, as reproduce makes them (options.write_logs: also their CSV logs under out_dir/logs, which must
+/// exist), without report, summary, figures, sweep or uncertainty; `calibrate` and `--uncertainty` run this for each
+/// robot. Throws softankle::Error as reproduce does.
+ReproduceResult run_experiments(const ReproduceOptions& options, const runtime::ControllerMaker& maker,
+                                const ReproduceProgress& progress = {});
 
 /// The frequency sweep alone (the sine without subject at each frequency, each controller), no files written.
 SweepResult sweep_frequency(const ReproduceOptions& options, const runtime::ControllerMaker& maker,

@@ -27,6 +27,13 @@ struct StudyTask {
   config::Overrides overrides;   ///< the grid's and the sample's values, in the study's order of keys
 };
 
+/// n points in the unit cube [0, 1)^k, point-major (u[j][p]), as a study samples its parameters (and `calibrate` its
+/// robots): "random" (uniform, from `seed`), "latin-hypercube" (each coordinate's n equal strata hold one point each,
+/// at a uniform place, the strata shuffled independently per coordinate, from `seed`) or "sobol" (the sequence from
+/// its point `seed`; 0 starts at the origin).
+std::vector<std::vector<double>> unit_samples(const std::string& method, std::size_t n, std::size_t k,
+                                              std::uint64_t seed);
+
 /// Every task of the study, in index order: scenario, controller, grid combination (the first axis outermost),
 /// sample, seed (innermost). The samples are drawn from the study's sample seed: random, or a Latin hypercube (each
 /// parameter's range cut in `count` equal strata, one sample in each, the strata paired at random).
@@ -117,6 +124,24 @@ struct SlurmSubmission {
   std::string script;               ///< the sbatch script written (DIR/slurm/array-<n>.sbatch)
   std::size_t array_tasks = 0;      ///< submitted
 };
+
+/// One job array: its sbatch script is `#!/bin/bash`, "# comment", the #SBATCH lines (job name, array, output, one
+/// CPU, partition when given), `set -euo pipefail`, then `body` (which runs with $SLURM_ARRAY_TASK_ID).
+struct SlurmArrayJob {
+  std::string comment, name;
+  std::string array;      ///< "0-7%2", "3,5"
+  std::string output;     ///< the --output pattern
+  std::string partition;  ///< "" = the cluster's default
+  std::string body;
+};
+/// Writes the script to `script_path`, submits it with `sbatch --parsable` and returns the job id. Throws
+/// softankle::Error naming what failed (sbatch missing, or its refusal and message).
+std::string submit_slurm_array(const SlurmArrayJob& job, const std::string& script_path,
+                               const std::string& sbatch = "sbatch");
+/// `s` in single quotes for a POSIX shell.
+std::string shell_quote(const std::string& s);
+/// The running binary's absolute path (/proc/self/exe), what an array task runs.
+std::string self_path();
 
 /// Writes the sbatch script of the study's job array into DIR/slurm/, records the study in DIR/study.db, submits it
 /// and returns the job id. Throws softankle::Error naming what failed (sbatch missing, refused: its message).
