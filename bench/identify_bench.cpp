@@ -34,7 +34,7 @@ void BM_IdentifyValve(benchmark::State& st) {
   for (auto _ : st) {
     const auto r = experiment::identify(req);
     samples = r.fit_samples;
-    benchmark::DoNotOptimize(r.residual_sigma_bar);
+    benchmark::DoNotOptimize(r.residual_sigma);
   }
   st.counters["samples"] = static_cast<double>(samples);
   std::filesystem::remove_all(dir);

@@ -502,16 +502,22 @@ def study(file: PathLike, out_dir: PathLike, jobs: int = 0, overwrite: bool = Fa
 
 def identify(logs: Union[PathLike, Sequence[PathLike]], validate: Sequence[PathLike] = (), model: str = "valve",
              robot: Optional[PathLike] = None, holdout: float = 0.3, jobs: int = 0,
-             out_dir: Optional[PathLike] = None, overwrite: bool = False) -> Dict[str, Any]:
-    """`softankle identify` (docs/identification.md): the model's valves fitted to logs of the identification
-    protocols; returns identification.json's content ({"parameters": {NAME: {"value", "stderr", "ci95",
-    "identifiable", "truth"?, ...}}, "validation": {...}, "fit": {...}, "warnings": [...]}). With `out_dir` the files
-    (report.md, robot.yaml, truth.yaml, valve.png) are written there too. Releases the GIL."""
+             out_dir: Optional[PathLike] = None, overwrite: bool = False, law: str = "",
+             mass_kg: Optional[float] = None, com_mm: Optional[Sequence[float]] = None) -> Dict[str, Any]:
+    """`softankle identify` (docs/identification.md): the model fitted to logs of the identification protocols:
+    model "valve" (the valves, from the pressures), "muscle", "hysteresis", "friction" or a comma list of these three
+    (the platform, from the angles; `law` "", "sarosi", "tondu-lopez", "chou-hannaford" or "compare", and the
+    weighed platform's `mass_kg` and `com_mm` [X, Y, Z]), or "all". Returns identification.json's content
+    ({"parameters": {NAME: {"value", "stderr", "ci95", "identifiable", "truth"?, ...}}, "validation": {...},
+    "fit": {...}, "laws"?: [...], "warnings": [...]}). With `out_dir` the files (report.md, robot.yaml, truth.yaml,
+    valve.png, platform.png) are written there too. Releases the GIL."""
     if isinstance(logs, (str, os.PathLike)):
         logs = [logs]
     return json.loads(_c.identify([os.fspath(p) for p in logs], [os.fspath(p) for p in validate], model,
                                   "" if robot is None else os.fspath(robot), float(holdout), int(jobs),
-                                  "" if out_dir is None else os.fspath(out_dir), bool(overwrite)))
+                                  "" if out_dir is None else os.fspath(out_dir), bool(overwrite), str(law),
+                                  float("nan") if mass_kg is None else float(mass_kg),
+                                  [] if com_mm is None else [float(x) for x in com_mm]))
 
 
 # ---- logs -------------------------------------------------------------------------------------------------------

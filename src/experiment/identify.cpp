@@ -19,12 +19,15 @@
 #include "softankle/core/error.hpp"
 #include "softankle/experiment/output.hpp"
 #include "softankle/experiment/plot.hpp"
+#include "softankle/model/muscle.hpp"
 #include "softankle/model/valve.hpp"
 #include "softankle/runtime/record.hpp"
+#include "identify_fit.hpp"
 
 namespace softankle::experiment {
 
 namespace fs = std::filesystem;
+using namespace detail;  // the fit engine (identify_fit.hpp)
 
 namespace {
 
@@ -32,27 +35,23 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr int kKnots = 6;       // the robot file's valve table
 constexpr int kShared = 15;     // 6 time constants, 6 dead times, full scale, linearity, hysteresis
 constexpr double kSkipS = 0.25;  // the start of each log left out of the residuals (the states start from a mean)
-constexpr int kAutoLags = 50;
 
 // ---- the parameters --------------------------------------------------------------------------------------------
 
-struct ParamInfo {
-  std::string name, unit;
-  double lo, hi;   // the fit's bounds
-  double scale;    // its catalogue magnitude: an interval wider than this is not an identification
-  double step;     // the smallest central-difference step
-};
-
-std::vector<ParamInfo> parameter_info() {
-  std::vector<ParamInfo> p;
+std::vector<FitParameter> parameter_info() {
+  std::vector<FitParameter> p;
   for (int b = 0; b < kKnots; ++b) {
-    p.push_back({fmt::format("valve.time_constant_s[{}]", b), "s", 0.002, 1.0, 0.05, 1e-6});
+    p.push_back({fmt::format("valve.time_constant_s[{}]", b), "s", 0.002, 1.0, 0.05, 1e-6, -1, true, ""});
   }
-  for (int b = 0; b < kKnots; ++b) p.push_back({fmt::format("valve.dead_time_s[{}]", b), "s", 0.0, 0.2, 0.03, 1e-6});
-  p.push_back({"valve.pressure_at_max_bar", "bar", 4.0, 15.0, 9.0, 1e-6});
-  p.push_back({"valve.linearity_fs", "-", -0.05, 0.05, 0.01, 1e-8});
-  p.push_back({"valve.hysteresis_fs", "-", -0.05, 0.05, 0.005, 1e-8});
-  for (int i = 0; i < 3; ++i) p.push_back({fmt::format("valve.repeat_offset_fs[{}]", i), "-", -0.05, 0.05, 0.005, 1e-8});
+  for (int b = 0; b < kKnots; ++b) {
+    p.push_back({fmt::format("valve.dead_time_s[{}]", b), "s", 0.0, 0.2, 0.03, 1e-6, -1, true, ""});
+  }
+  p.push_back({"valve.pressure_at_max_bar", "bar", 4.0, 15.0, 9.0, 1e-6, -1, false, ""});
+  p.push_back({"valve.linearity_fs", "-", -0.05, 0.05, 0.01, 1e-8, -1, false, ""});
+  p.push_back({"valve.hysteresis_fs", "-", -0.05, 0.05, 0.005, 1e-8, -1, false, ""});
+  for (int i = 0; i < 3; ++i) {
+    p.push_back({fmt::format("valve.repeat_offset_fs[{}]", i), "-", -0.05, 0.05, 0.005, 1e-8, i, false, ""});  // its valve only
+  }
   return p;
 }
 
@@ -137,63 +136,6 @@ struct Segment {
   std::size_t rows() const { return count > skip ? count - skip : 0; }
 };
 
-// The whole fit as one residual block for Ceres: the residuals of every valve of every log, and their Jacobian by
-// forward differences with threads over the parameters (each column by one thread, the same arithmetic on any
-// number of them: the fit is the same bit for bit on one core or many; Ceres itself runs on one thread).
-class ValveFitCost final : public ceres::CostFunction {
- public:
-  /// The residuals at theta; with only_valve >= 0 the other valves' rows copied from *same.
-  using Residuals = std::function<std::vector<double>(const double* theta, int only_valve, const std::vector<double>* same)>;
-  ValveFitCost(int rows, Residuals f, std::array<bool, kParams> held, std::vector<double> steps, int threads)
-      : f_(std::move(f)), held_(held), steps_(std::move(steps)), threads_(std::max(1, threads)) {
-    set_num_residuals(rows);
-    mutable_parameter_block_sizes()->push_back(kParams);
-  }
-  bool Evaluate(double const* const* p, double* residuals, double** jacobians) const override {
-    const std::vector<double> r0 = f_(p[0], -1, nullptr);
-    const auto rows = static_cast<std::size_t>(num_residuals());
-    for (std::size_t k = 0; k < rows; ++k) {
-      if (!std::isfinite(r0[k])) return false;
-      residuals[k] = r0[k];
-    }
-    if (jacobians == nullptr || jacobians[0] == nullptr) return true;
-    double* J = jacobians[0];
-    bool ok = true;
-    std::vector<std::thread> pool;
-    std::vector<char> good(kParams, 1);
-    for (int t = 0; t < threads_; ++t) {
-      pool.emplace_back([&, t] {
-        for (int j = t; j < kParams; j += threads_) {
-          const auto ju = static_cast<std::size_t>(j);
-          if (held_[ju]) {
-            for (std::size_t k = 0; k < rows; ++k) J[k * kParams + ju] = 0.0;
-            continue;
-          }
-          std::array<double, kParams> th{};
-          std::copy_n(p[0], kParams, th.begin());
-          const double h = std::max(steps_[ju], 1e-6 * std::abs(th[ju]));
-          th[ju] += h;
-          const std::vector<double> r = f_(th.data(), j < kShared ? -1 : j - kShared, &r0);
-          for (std::size_t k = 0; k < rows; ++k) {
-            const double d = (r[k] - r0[k]) / h;
-            if (!std::isfinite(d)) good[ju] = 0;
-            J[k * kParams + ju] = d;
-          }
-        }
-      });
-    }
-    for (auto& th : pool) th.join();
-    for (char g : good) ok = ok && g != 0;
-    return ok;
-  }
-
- private:
-  Residuals f_;
-  std::array<bool, kParams> held_;
-  std::vector<double> steps_;
-  int threads_;
-};
-
 struct Truth {
   bool present = false;
   std::array<std::optional<double>, kParams> value{};
@@ -233,30 +175,6 @@ Truth read_truth(const std::vector<ValveLog>& logs) {
   }
   t.present = !first;
   return t;
-}
-
-// Autocorrelation of r at lags 1..lags.
-std::vector<double> autocorrelation(const std::vector<double>& r, int lags) {
-  std::vector<double> rho(static_cast<std::size_t>(lags), 0.0);
-  const std::size_t n = r.size();
-  if (n < 2) return rho;
-  double mean = 0.0;
-  for (double x : r) mean += x;
-  mean /= static_cast<double>(n);
-  double c0 = 0.0;
-  for (double x : r) c0 += (x - mean) * (x - mean);
-  if (!(c0 > 0.0)) return rho;
-  for (int l = 1; l <= lags && static_cast<std::size_t>(l) < n; ++l) {
-    double c = 0.0;
-    for (std::size_t k = static_cast<std::size_t>(l); k < n; ++k) c += (r[k] - mean) * (r[k - static_cast<std::size_t>(l)] - mean);
-    rho[static_cast<std::size_t>(l - 1)] = c / c0;
-  }
-  return rho;
-}
-
-std::string format_value(double x) {
-  if (!std::isfinite(x)) return "—";
-  return fmt::format("{:.5g}", x);
 }
 
 }  // namespace
@@ -330,20 +248,9 @@ std::array<std::vector<double>, 3> predict_valve_pressures(const ValveLog& log, 
   return out;
 }
 
-IdentifyResult identify(const IdentifyRequest& req) {
-  if (req.model != "valve") {
-    throw Error(Problem{"", "--model", req.model, "valve (the muscle, hysteresis and friction fits are not built yet)"});
-  }
-  if (req.logs.empty()) throw Error(Problem{"", "LOG", "", "at least one log.csv", 0, "no logs given"});
-  if (req.validation_logs.empty() && !(req.holdout_fraction >= 0.1 && req.holdout_fraction <= 0.9)) {
-    throw Error(Problem{"", "--holdout", fmt::format("{}", req.holdout_fraction), "a fraction in [0.1, 0.9]"});
-  }
-  std::vector<ValveLog> fit_logs, val_logs;
-  for (const auto& f : req.logs) fit_logs.push_back(read_valve_log(f));
-  for (const auto& f : req.validation_logs) val_logs.push_back(read_valve_log(f));
+namespace detail {
 
-  IdentifyResult res;
-  res.model = req.model;
+std::string identify_robot_file(const IdentifyRequest& req) {
   // The robot file it starts from: given, or the one the first log's run used (its summary.json), or the shipped one.
   std::string robot_file = req.robot_file;
   if (robot_file.empty()) {
@@ -357,8 +264,14 @@ IdentifyResult identify(const IdentifyRequest& req) {
     }
   }
   if (robot_file.empty()) robot_file = config::config_path("robot.yaml");
-  res.robot_file = robot_file;
-  const model::RobotParams robot = config::load_robot(robot_file);
+  return robot_file;
+}
+
+void identify_valve(const IdentifyRequest& req, const model::RobotParams& robot, IdentifyResult* out) {
+  IdentifyResult& res = *out;
+  std::vector<ValveLog> fit_logs, val_logs;
+  for (const auto& f : req.logs) fit_logs.push_back(read_valve_log(f));
+  for (const auto& f : req.validation_logs) val_logs.push_back(read_valve_log(f));
   ValveModel base;
   base.valve = robot.valve;
   base.supply_pa = robot.valve.supply_pressure_pa;
@@ -390,18 +303,7 @@ IdentifyResult identify(const IdentifyRequest& req) {
   }
   std::size_t rows = 0;
   for (const auto& s : fit) rows += s.rows();
-  res.fit_samples = rows;
-  // The Jacobian is dense (18 columns): 3 million rows is about 0.4 GB of it, some 16 minutes of the three valves.
-  constexpr std::size_t kMaxRows = 3'000'000;
-  if (rows > kMaxRows) {
-    throw Error(Problem{"", "LOG", fmt::format("{} samples", rows),
-                        fmt::format("at most {} samples to fit (about 16 min of the three valves at 1 kHz)", kMaxRows),
-                        0, "the logs are too long to fit at once: give fewer or shorter logs, or --validate some"});
-  }
-  if (rows < 1000) {
-    throw Error(Problem{"", "LOG", fmt::format("{} samples", rows), "at least 1000 samples to fit", 0,
-                        "the logs are too short to fit"});
-  }
+  check_fit_rows(rows, "the three valves");
 
   const auto info = parameter_info();
   const std::array<double, kParams> start = theta_of(base);
@@ -439,20 +341,24 @@ IdentifyResult identify(const IdentifyRequest& req) {
       offsets[static_cast<std::size_t>(i)] = std::clamp(sum / static_cast<double>(count) / fs, -0.05, 0.05);
     }
   }
-  const int threads = req.threads > 0 ? req.threads : std::max(1u, std::thread::hardware_concurrency());
 
-  // The Jacobian of every fit residual by finite differences (threads over the parameters): forward for the
-  // excitation before the fit, central for the covariance after it.
-  // The fit's residuals for (sh, off); with only_valve >= 0, the other valves' rows are taken from *same (a
-  // regulator's offset moves its own valve's pressures only).
-  auto residual_vector = [&](const std::array<double, kShared>& sh, const std::array<double, 3>& off,
-                             const std::vector<Segment>& segs, int only_valve = -1,
-                             const std::vector<double>* same = nullptr) {
+  // The fit's residuals for theta; with only_valve >= 0, the other valves' rows are taken from *same (a regulator's
+  // offset moves its own valve's pressures only).
+  FitProblem prob;
+  prob.params = info;
+  prob.start.assign(start.begin(), start.end());
+  prob.initial.assign(shared.begin(), shared.end());
+  prob.initial.insert(prob.initial.end(), offsets.begin(), offsets.end());
+  prob.rows = rows;
+  for (const auto& s : fit) prob.segment_rows.push_back(s.rows());
+  prob.threads = req.threads > 0 ? req.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  prob.progress = req.progress;
+  prob.residuals = [&](const std::vector<double>& th, int only_valve, const std::vector<double>* same) {
     std::vector<double> r;
     r.reserve(rows);
-    const ValveModel m = apply(base, sh.data(), off.data());
+    const ValveModel m = apply(base, th.data(), th.data() + kShared);
     std::vector<double> pred;
-    for (const auto& s : segs) {
+    for (const auto& s : fit) {
       if (only_valve >= 0 && s.valve != only_valve && same != nullptr) {
         r.insert(r.end(), same->begin() + static_cast<std::ptrdiff_t>(r.size()),
                  same->begin() + static_cast<std::ptrdiff_t>(r.size() + s.rows()));
@@ -465,335 +371,80 @@ IdentifyResult identify(const IdentifyRequest& req) {
     }
     return r;
   };
-  auto jacobian = [&](const std::array<double, kShared>& sh, const std::array<double, 3>& off, bool central) {
-    const std::vector<double> r0 = central ? std::vector<double>{} : residual_vector(sh, off, fit);
-    Eigen::MatrixXd J(static_cast<Eigen::Index>(rows), kParams);
-    std::vector<std::thread> pool;
-    for (int t = 0; t < threads; ++t) {
-      pool.emplace_back([&, t] {
-        for (int j = t; j < kParams; j += threads) {
-          auto sp = sh, sm = sh;
-          auto op = off, om = off;
-          const auto& pi = info[static_cast<std::size_t>(j)];
-          const double x = j < kShared ? sh[static_cast<std::size_t>(j)] : off[static_cast<std::size_t>(j - kShared)];
-          const double hstep = std::max(pi.step, 1e-6 * std::abs(x));
-          if (j < kShared) {
-            sp[static_cast<std::size_t>(j)] += hstep;
-            sm[static_cast<std::size_t>(j)] -= hstep;
-          } else {
-            op[static_cast<std::size_t>(j - kShared)] += hstep;
-            om[static_cast<std::size_t>(j - kShared)] -= hstep;
-          }
-          const int only = j < kShared ? -1 : j - kShared;
-          const auto rp = residual_vector(sp, op, fit, only, central ? nullptr : &r0);
-          const auto rm = central ? residual_vector(sm, om, fit) : r0;
-          // d(prediction)/d(theta) = -d(residual)/d(theta)
-          const double span = central ? 2.0 * hstep : hstep;
-          for (std::size_t k = 0; k < rows; ++k) J(static_cast<Eigen::Index>(k), j) = -(rp[k] - rm[k]) / span;
-        }
-      });
-    }
-    for (auto& th : pool) th.join();
-    return J;
+  prob.not_excited = [&](int j) {
+    return j < 2 * kKnots ? fmt::format("not excited: the pressures never come near {:.0f} bar",
+                                        robot.valve.table_pressure_pa[static_cast<std::size_t>(j % kKnots)] * 1e-5)
+                          : std::string("not excited by these logs");
   };
-
-  // 1. What the logs excite: a parameter whose column is (nearly) zero is held at its start value.
-  std::array<bool, kParams> held{};
-  std::array<std::string, kParams> note{};
-  {
-    const Eigen::MatrixXd J0 = jacobian(shared, offsets, false);  // forward: only whether a column is zero
-    double most = 0.0;
-    std::array<double, kParams> s{};
-    for (int j = 0; j < kParams; ++j) {
-      s[static_cast<std::size_t>(j)] = J0.col(j).norm() * info[static_cast<std::size_t>(j)].scale;
-      most = std::max(most, s[static_cast<std::size_t>(j)]);
-    }
-    for (int j = 0; j < kParams; ++j) {
-      if (!(s[static_cast<std::size_t>(j)] > 1e-6 * most)) {
-        held[static_cast<std::size_t>(j)] = true;
-        note[static_cast<std::size_t>(j)] = j < 2 * kKnots
-                                                ? fmt::format("not excited: the pressures never come near {:.0f} bar",
-                                                              robot.valve.table_pressure_pa[static_cast<std::size_t>(j % kKnots)] * 1e-5)
-                                                : "not excited by these logs";
-        res.warnings.push_back(fmt::format("{}: {}; held at the robot file's {}", info[static_cast<std::size_t>(j)].name,
-                                           note[static_cast<std::size_t>(j)], format_value(start[static_cast<std::size_t>(j)])));
-      }
-    }
-  }
-
-  // 2. The fit: Levenberg-Marquardt (Ceres), within the bounds, forward differences (ValveFitCost). 3. The covariance. A knot the
-  // fit leaves without an identification (not excited at the fitted values, collinear with others, or an interval
-  // wider than its catalogue magnitude), and any parameter not excited at the fitted values, goes back to the robot
-  // file's value and the rest is fitted again (at most twice): robot.yaml holds no table value the logs did not
-  // determine.
-  std::vector<int> free, ident;
-  Eigen::MatrixXd cov;
-  std::array<bool, kParams> identifiable{};
-  const std::vector<std::string> excitation_warnings = res.warnings;
-  for (int pass = 0;; ++pass) {
-    res.warnings = excitation_warnings;
-    for (int j = 0; j < kParams; ++j) {
-      if (held[static_cast<std::size_t>(j)] && !note[static_cast<std::size_t>(j)].empty() && pass > 0 &&
-          note[static_cast<std::size_t>(j)].find("held at") != std::string::npos) {
-        res.warnings.push_back(info[static_cast<std::size_t>(j)].name + ": " + note[static_cast<std::size_t>(j)]);
-      }
-    }
-    {
-      std::array<double, kParams> theta{};
-      std::copy_n(shared.begin(), kShared, theta.begin());
-      std::copy_n(offsets.begin(), 3, theta.begin() + kShared);
-      std::vector<double> steps;
-      for (const auto& pi : info) steps.push_back(pi.step);
-      ceres::Problem problem;
-      problem.AddResidualBlock(
-          new ValveFitCost(static_cast<int>(rows),
-                           [&](const double* th, int only_valve, const std::vector<double>* same) {
-                             std::array<double, kShared> sh{};
-                             std::array<double, 3> off{};
-                             std::copy_n(th, kShared, sh.begin());
-                             std::copy_n(th + kShared, 3, off.begin());
-                             return residual_vector(sh, off, fit, only_valve, same);
-                           },
-                           held, steps, threads),
-          nullptr, theta.data());
-      std::vector<int> constant;
-      for (int j = 0; j < kParams; ++j) {
-        if (held[static_cast<std::size_t>(j)]) constant.push_back(j);
-      }
-      if (!constant.empty()) problem.SetManifold(theta.data(), new ceres::SubsetManifold(kParams, constant));
-      for (int j = 0; j < kParams; ++j) {
-        if (held[static_cast<std::size_t>(j)]) continue;
-        problem.SetParameterLowerBound(theta.data(), j, info[static_cast<std::size_t>(j)].lo);
-        problem.SetParameterUpperBound(theta.data(), j, info[static_cast<std::size_t>(j)].hi);
-      }
-      struct Progress : ceres::IterationCallback {
-        const IdentifyRequest* req;
-        ceres::CallbackReturnType operator()(const ceres::IterationSummary& s) override {
-          if (req->progress) req->progress(s.iteration, s.cost);
-          return ceres::SOLVER_CONTINUE;
-        }
-      } progress;
-      progress.req = &req;
-      ceres::Solver::Options o;
-      o.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
-      o.num_threads = 1;  // the threads are the cost's (ValveFitCost)
-      o.max_num_iterations = 60;
-      o.function_tolerance = 1e-7;  // of the cost: a change in chi-square of about 0.01, far below one
-      o.gradient_tolerance = 1e-14;
-      o.parameter_tolerance = 1e-8;
-      o.logging_type = ceres::SILENT;
-      o.callbacks.push_back(&progress);
-      ceres::Solver::Summary summary;
-      ceres::Solve(o, &problem, &summary);
-      std::copy_n(theta.begin(), kShared, shared.begin());
-      std::copy_n(theta.begin() + kShared, 3, offsets.begin());
-      res.iterations += static_cast<int>(summary.iterations.size());
-      res.termination = ceres::TerminationTypeToString(summary.termination_type);
-      if (summary.termination_type == ceres::FAILURE) {
-        throw Error(Problem{"", "identify", "", "", 0, "the fit failed: " + summary.message});
-      }
-      if (summary.termination_type == ceres::NO_CONVERGENCE) {
-        res.warnings.push_back(fmt::format("the fit stopped after {} iterations without converging", res.iterations));
-      }
-    }
-
-    // 3. The covariance: sigma^2 (J'J)^-1 on the identifiable parameters, sigma from the fit's residuals, inflated by
-    //    their autocorrelation (model error the noise alone does not explain).
-    const std::vector<double> r_fit = residual_vector(shared, offsets, fit);
-    const Eigen::MatrixXd J = jacobian(shared, offsets, true);
-    free.clear();
-    {
-      // A parameter excited at the start may not be at the fit's values (a knot the start's pressures reached and the
-      // fitted ones do not): without a column it has no interval.
-      double most = 0.0;
-      for (int j = 0; j < kParams; ++j) most = std::max(most, J.col(j).norm() * info[static_cast<std::size_t>(j)].scale);
-      for (int j = 0; j < kParams; ++j) {
-        const auto ju = static_cast<std::size_t>(j);
-        if (held[ju]) continue;
-        if (J.col(j).norm() * info[ju].scale > 1e-6 * most) {
-          free.push_back(j);
-        } else {
-          note[ju] = "not excited at the fitted values";
-          res.warnings.push_back(info[ju].name + ": " + note[ju] + "; no interval");
-        }
-      }
-    }
-    double rss = 0.0;
-    for (double x : r_fit) rss += x * x;
-    const double dof = std::max(1.0, static_cast<double>(rows) - static_cast<double>(free.size()));
-    res.residual_sigma_bar = std::sqrt(rss / dof);
-    {
-      double kappa = 1.0;
-      std::size_t at = 0;
-      for (const auto& s : fit) {
-        const std::vector<double> seg(r_fit.begin() + static_cast<std::ptrdiff_t>(at),
-                                      r_fit.begin() + static_cast<std::ptrdiff_t>(at + s.rows()));
-        at += s.rows();
-        const auto rho = autocorrelation(seg, 200);
-        double sum = 0.0;
-        for (double x : rho) {
-          if (x < 0.05) break;
-          sum += x;
-        }
-        kappa = std::max(kappa, 1.0 + 2.0 * sum);
-      }
-      res.inflation = kappa;
-    }
-    ident.clear();
-    {
-      const auto nf = static_cast<Eigen::Index>(free.size());
-      Eigen::MatrixXd Jf(J.rows(), nf);
-      for (Eigen::Index c = 0; c < nf; ++c) Jf.col(c) = J.col(free[static_cast<std::size_t>(c)]);
-      const Eigen::MatrixXd info_m = Jf.transpose() * Jf;
-      const Eigen::VectorXd d = info_m.diagonal().cwiseSqrt();
-      const Eigen::MatrixXd A = d.cwiseInverse().asDiagonal() * info_m * d.cwiseInverse().asDiagonal();
-      Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(A);
-      const Eigen::VectorXd lam = eig.eigenvalues();
-      res.condition = lam.maxCoeff() / std::max(lam.minCoeff(), 1e-300);
-      std::vector<bool> collinear(free.size(), false);
-      for (Eigen::Index k = 0; k < nf; ++k) {
-        if (lam[k] >= 1e-10 * lam.maxCoeff()) continue;
-        std::vector<std::string> names;
-        for (Eigen::Index c = 0; c < nf; ++c) {
-          if (std::abs(eig.eigenvectors()(c, k)) >= 0.3) {
-            collinear[static_cast<std::size_t>(c)] = true;
-            names.push_back(info[static_cast<std::size_t>(free[static_cast<std::size_t>(c)])].name);
-          }
-        }
-        std::string joined;
-        for (const auto& n : names) joined += (joined.empty() ? "" : ", ") + n;
-        res.warnings.push_back(fmt::format("{}: the logs do not tell these apart (a direction of the information "
-                                           "matrix {:.1e} times its largest)", joined, lam[k] / lam.maxCoeff()));
-      }
-      for (std::size_t c = 0; c < free.size(); ++c) {
-        if (!collinear[c]) ident.push_back(free[c]);
-      }
-      for (std::size_t c = 0; c < free.size(); ++c) {
-        if (collinear[c]) note[static_cast<std::size_t>(free[c])] = "collinear with others (rank-deficient Jacobian)";
-      }
-      const auto ni = static_cast<Eigen::Index>(ident.size());
-      Eigen::MatrixXd Ji(J.rows(), ni);
-      for (Eigen::Index c = 0; c < ni; ++c) Ji.col(c) = J.col(ident[static_cast<std::size_t>(c)]);
-      cov = res.residual_sigma_bar * res.residual_sigma_bar * res.inflation *
-            (Ji.transpose() * Ji).inverse();
-    }
-    // Which of the free ones the interval identifies.
-    identifiable.fill(false);
-    for (std::size_t c = 0; c < ident.size(); ++c) {
-      const auto ju = static_cast<std::size_t>(ident[c]);
-      const double se = std::sqrt(std::max(0.0, cov(static_cast<Eigen::Index>(c), static_cast<Eigen::Index>(c))));
-      identifiable[ju] = std::isfinite(se) && 1.96 * se <= info[ju].scale;
-      if (!identifiable[ju]) {
-        note[ju] = fmt::format("its 95 % interval (+-{}) is wider than its catalogue magnitude {}", format_value(1.96 * se),
-                               format_value(info[ju].scale));
-        res.warnings.push_back(info[ju].name + ": " + note[ju]);
-      }
-    }
-    // The knots (local to a pressure band the logs barely visit) go back; a global parameter (the map, the
-    // catalogue errors, the offsets) keeps its fitted value, flagged: every prediction depends on it.
-    std::vector<int> lost;
-    for (int j : free) {
-      if (!identifiable[static_cast<std::size_t>(j)] && j < 2 * kKnots) lost.push_back(j);
-    }
-    for (int j = 0; j < kParams; ++j) {
-      const auto ju = static_cast<std::size_t>(j);
-      if (!held[ju] && std::find(free.begin(), free.end(), j) == free.end()) lost.push_back(j);  // not excited
-    }
-    if (lost.empty() || pass == 2) break;
-    for (int j : lost) {
-      const auto ju = static_cast<std::size_t>(j);
-      held[ju] = true;
-      note[ju] += "; held at the robot file's value, the rest fitted again";
-      if (j < kShared) {
-        shared[ju] = std::clamp(start[ju], info[ju].lo, info[ju].hi);
-      } else {
-        offsets[ju - kShared] = std::clamp(start[ju], info[ju].lo, info[ju].hi);
-      }
-    }
-  }
+  const FitOutcome o = fit_least_squares(prob);
   const Truth truth = read_truth(fit_logs);
-  res.has_truth = truth.present;
-  const std::array<double, kParams> value = [&] {
-    std::array<double, kParams> v{};
-    std::copy_n(shared.begin(), kShared, v.begin());
-    std::copy_n(offsets.begin(), 3, v.begin() + kShared);
-    return v;
-  }();
-  for (int j = 0; j < kParams; ++j) {
-    const auto ju = static_cast<std::size_t>(j);
-    IdentifiedParameter p;
-    p.name = info[ju].name;
-    p.unit = info[ju].unit;
-    p.start = start[ju];
-    p.value = value[ju];
-    p.fitted = !held[ju];
-    p.stderr_value = p.ci_lo = p.ci_hi = kNaN;
-    const auto at = std::find(ident.begin(), ident.end(), j);
-    if (at != ident.end()) {
-      const auto c = static_cast<Eigen::Index>(at - ident.begin());
-      p.stderr_value = std::sqrt(std::max(0.0, cov(c, c)));
-      p.ci_lo = p.value - 1.96 * p.stderr_value;
-      p.ci_hi = p.value + 1.96 * p.stderr_value;
-      p.identifiable = identifiable[ju];
-    }
-    p.note = note[ju];
-    if (truth.present) p.truth = truth.value[ju];
-    res.parameters.push_back(p);
-  }
-  for (int j : ident) {
-    if (identifiable[static_cast<std::size_t>(j)]) res.correlated_names.push_back(info[static_cast<std::size_t>(j)].name);
-  }
-  {
-    std::vector<Eigen::Index> keep;
-    for (std::size_t c = 0; c < ident.size(); ++c) {
-      if (identifiable[static_cast<std::size_t>(ident[c])]) keep.push_back(static_cast<Eigen::Index>(c));
-    }
-    const auto nk = static_cast<Eigen::Index>(keep.size());
-    res.correlation.resize(nk, nk);
-    for (Eigen::Index a = 0; a < nk; ++a) {
-      for (Eigen::Index b = 0; b < nk; ++b) {
-        const auto ia = keep[static_cast<std::size_t>(a)], ib = keep[static_cast<std::size_t>(b)];
-        res.correlation(a, b) = cov(ia, ib) / std::sqrt(cov(ia, ia) * cov(ib, ib));
-      }
-    }
-  }
-  res.fitted = apply(base, shared.data(), offsets.data());
+  res.has_truth = res.has_truth || truth.present;
+  std::vector<std::optional<double>> tv;
+  if (truth.present) tv.assign(truth.value.begin(), truth.value.end());
+  add_fit_to_result(prob, o, tv, &res);
+  res.residual_unit = "bar";
+  res.has_valve = true;
+  res.fitted = apply(base, o.value.data(), o.value.data() + kShared);
   res.fitted.valve.repeatability_fs = robot.valve.repeatability_fs;
 
   // 4. Validation on the rows not fitted.
-  res.min_fit_pct = std::numeric_limits<double>::infinity();
-  ValveModel fitted = apply(base, shared.data(), offsets.data());
+  const ValveModel fitted = apply(base, o.value.data(), o.value.data() + kShared);
   for (const auto& s : val) {
     if (s.rows() < 100) continue;
     std::vector<double> pred(s.count);
     predict_one(*s.log, fitted, s.valve, s.count, pred.data());
-    const auto& y = s.log->pressure_bar[static_cast<std::size_t>(s.valve)];
-    std::vector<double> r;
-    double mean = 0.0;
-    for (std::size_t k = s.skip; k < s.count; ++k) mean += y[k];
-    mean /= static_cast<double>(s.rows());
-    double e2 = 0.0, v2 = 0.0;
-    for (std::size_t k = s.skip; k < s.count; ++k) {
-      r.push_back(y[k] - pred[k]);
-      e2 += r.back() * r.back();
-      v2 += (y[k] - mean) * (y[k] - mean);
+    res.validation.push_back(validate_signal(s.log->file, fmt::format("p{}_bar", s.valve + 1), "bar",
+                                             s.log->pressure_bar[static_cast<std::size_t>(s.valve)], pred, s.skip,
+                                             s.count));
+  }
+}
+
+void check_fit_rows(std::size_t rows, const char* what, std::size_t least) {
+  // The Jacobian is dense (up to 18 columns): 3 million rows is about 0.4 GB of it.
+  constexpr std::size_t kMaxRows = 3'000'000;
+  if (rows > kMaxRows) {
+    throw Error(Problem{"", "LOG", fmt::format("{} samples", rows),
+                        fmt::format("at most {} samples to fit (about 16 min of {} at 1 kHz)", kMaxRows, what), 0,
+                        "the logs are too long to fit at once: give fewer or shorter logs, or --validate some"});
+  }
+  if (rows < least) {
+    throw Error(Problem{"", "LOG", fmt::format("{} samples", rows), fmt::format("at least {} samples to fit", least), 0,
+                        "the logs are too short to fit"});
+  }
+}
+
+}  // namespace detail
+
+IdentifyResult identify(const IdentifyRequest& req) {
+  // "valve", "all", or a comma list of the platform's models.
+  bool valve = req.model == "valve" || req.model == "all", mech = req.model == "all";
+  if (!valve) {
+    std::size_t at = 0;
+    while (at <= req.model.size()) {
+      const std::size_t comma = std::min(req.model.find(',', at), req.model.size());
+      const std::string part = req.model.substr(at, comma - at);
+      mech = part == "muscle" || part == "hysteresis" || part == "friction";
+      if (!mech) break;
+      at = comma + 1;
     }
-    SignalValidation sv;
-    sv.file = s.log->file;
-    sv.signal = fmt::format("p{}_bar", s.valve + 1);
-    sv.samples = s.rows();
-    sv.rmse = std::sqrt(e2 / static_cast<double>(s.rows()));
-    sv.fit_pct = v2 > 0.0 ? 100.0 * (1.0 - std::sqrt(e2 / v2)) : kNaN;
-    const auto rho = autocorrelation(r, kAutoLags);
-    const double band = 2.576 / std::sqrt(static_cast<double>(r.size()));
-    int outside = 0;
-    for (double x : rho) {
-      sv.max_autocorrelation = std::max(sv.max_autocorrelation, std::abs(x));
-      if (std::abs(x) > band) ++outside;
-    }
-    sv.outside_band_fraction = static_cast<double>(outside) / kAutoLags;
+  }
+  if (!valve && !mech) {
+    throw Error(Problem{"", "--model", req.model, "valve, muscle, hysteresis, friction (or a comma list of these "
+                                                  "three) or all"});
+  }
+  if (req.logs.empty()) throw Error(Problem{"", "LOG", "", "at least one log.csv", 0, "no logs given"});
+  if (req.validation_logs.empty() && !(req.holdout_fraction >= 0.1 && req.holdout_fraction <= 0.9)) {
+    throw Error(Problem{"", "--holdout", fmt::format("{}", req.holdout_fraction), "a fraction in [0.1, 0.9]"});
+  }
+  IdentifyResult res;
+  res.model = req.model;
+  res.robot_file = detail::identify_robot_file(req);
+  const model::RobotParams robot = config::load_robot(res.robot_file);
+  if (valve) detail::identify_valve(req, robot, &res);
+  if (mech) detail::identify_mechanics(req, robot, &res);
+  res.min_fit_pct = std::numeric_limits<double>::infinity();
+  for (const auto& sv : res.validation) {
     if (std::isfinite(sv.fit_pct)) res.min_fit_pct = std::min(res.min_fit_pct, sv.fit_pct);
-    res.validation.push_back(sv);
   }
   if (res.validation.empty()) {
     res.min_fit_pct = kNaN;
@@ -831,7 +482,9 @@ std::string identification_json(const IdentifyResult& r) {
     signals.push_back({{"file", s.file},
                        {"signal", s.signal},
                        {"samples", s.samples},
-                       {"rmse_bar", s.rmse},
+                       {"unit", s.unit},
+                       {"rmse", s.rmse},
+                       {s.unit == "bar" ? "rmse_bar" : "rmse_deg", s.rmse},
                        {"fit_pct", num(s.fit_pct)},
                        {"max_autocorrelation", s.max_autocorrelation},
                        {"outside_99_band_fraction", s.outside_band_fraction}});
@@ -840,65 +493,152 @@ std::string identification_json(const IdentifyResult& r) {
   j["fit"] = {{"samples", r.fit_samples},
               {"iterations", r.iterations},
               {"termination", r.termination},
-              {"residual_sigma_bar", r.residual_sigma_bar},
+              {"residual_sigma", r.residual_sigma},
+              {"residual_unit", r.residual_unit},
               {"autocorrelation_inflation", r.inflation},
               {"condition", r.condition}};
+  if (r.has_valve && r.residual_unit == "bar") j["fit"]["residual_sigma_bar"] = r.residual_sigma;
+  if (!r.laws.empty()) {
+    j["laws"] = nlohmann::json::array();
+    for (const auto& l : r.laws) {
+      j["laws"].push_back({{"law", l.law}, {"samples", l.samples}, {"parameters", l.parameters}, {"rss_deg2", l.rss},
+                           {"aic", l.aic}, {"chosen", l.chosen}});
+    }
+  }
   j["warnings"] = r.warnings;
   return j.dump(2) + "\n";
 }
 
 namespace {
 
-// The robot file's text with the valve section's fitted values in place of its own (comments kept).
-std::string robot_text_with(const std::string& text, const ValveModel& m) {
-  auto list = [](const auto& a, double scale) {
-    std::string s = "[";
-    for (std::size_t k = 0; k < a.size(); ++k) s += (k ? ", " : "") + fmt::format("{:.6g}", a[k] * scale);
-    return s + "]";
-  };
-  const auto& v = m.valve;
-  double rep = v.repeatability_fs;
-  for (int i = 0; i < 3; ++i) rep = std::max(rep, std::abs(m.repeat_offset_fs[i]));
-  const std::vector<std::pair<std::string, std::string>> values{
-      {"time_constant_s", list(v.time_constant_s, v.time_constant_scale)},
-      {"dead_time_s", list(v.dead_time_s, 1.0)},
-      {"pressure_at_max_bar", fmt::format("{:.6g}", v.pressure_at_max_pa * 1e-5)},
-      {"time_constant_scale", "1.0"},
-      {"linearity_fs", fmt::format("{:.6g}", v.linearity_fs)},
-      {"hysteresis_fs", fmt::format("{:.6g}", std::abs(v.hysteresis_fs))},
-      {"repeatability_fs", fmt::format("{:.6g}", rep)}};
+struct KeyValue {
+  std::string section, key, value;  ///< section "": a top-level key
+};
+
+std::string list_text(const double* a, std::size_t n, double scale) {
+  std::string s = "[";
+  for (std::size_t k = 0; k < n; ++k) s += (k ? ", " : "") + fmt::format("{:.6g}", a[k] * scale);
+  return s + "]";
+}
+
+// The robot file's text with the given keys' values in place of its own, comments kept: "  key: value  # comment"
+// (a section's key is indented by two, a top-level one not at all); a key whose value was a block ("- [...]" lines
+// below it) gets the flow form and loses the block.
+std::string robot_text_with(const std::string& text, const std::vector<KeyValue>& values) {
   std::istringstream in(text);
-  std::string line, out;
-  bool in_valve = false;
+  std::string line, out, section;
   std::size_t replaced = 0;
+  std::size_t block_indent = std::string::npos;  // dropping the block under a replaced key
   while (std::getline(in, line)) {
-    if (!line.empty() && line[0] != ' ' && line[0] != '#') in_valve = line.rfind("valve:", 0) == 0;
-    // "  key: value  # comment": an indented key of the valve section gets the fitted value, its comment kept.
     const std::size_t indent = line.find_first_not_of(' ');
+    if (block_indent != std::string::npos) {
+      if (indent != std::string::npos && indent > block_indent && line.compare(indent, 2, "- ") == 0) continue;
+      block_indent = std::string::npos;
+    }
     const std::size_t colon = line.find(':');
-    if (in_valve && indent != std::string::npos && indent > 0 && colon != std::string::npos && colon > indent) {
+    if (indent == 0 && line[0] != '#' && colon != std::string::npos) section = line.substr(0, colon);
+    if (indent != std::string::npos && line[indent] != '#' && colon != std::string::npos && colon > indent &&
+        (indent == 0 || indent == 2)) {
       const std::string key = line.substr(indent, colon - indent);
-      const std::size_t hash = line.find('#', colon);
-      for (const auto& [k, val] : values) {
-        if (key == k) {
-          line = line.substr(0, colon + 1) + " " + val + (hash != std::string::npos ? "  " + line.substr(hash) : "");
-          ++replaced;
-        }
+      const std::string in_section = indent == 0 ? "" : section;
+      for (const auto& kv : values) {
+        if (kv.key != key || kv.section != in_section) continue;
+        const std::size_t hash = line.find('#', colon);
+        line = line.substr(0, colon + 1) + " " + kv.value + (hash != std::string::npos ? "  " + line.substr(hash) : "");
+        block_indent = indent;
+        ++replaced;
       }
     }
     out += line + "\n";
   }
   if (replaced != values.size()) {
-    throw Error(Problem{"", "valve", "", "a robot file with every valve key", 0,
-                        fmt::format("found {} of the {} valve keys to write", replaced, values.size())});
+    throw Error(Problem{"", "robot file", "", "a robot file with every key identify writes", 0,
+                        fmt::format("found {} of the {} keys to write", replaced, values.size())});
   }
   return out;
+}
+
+std::vector<KeyValue> valve_values(const ValveModel& m) {
+  const auto& v = m.valve;
+  double rep = v.repeatability_fs;
+  for (int i = 0; i < 3; ++i) rep = std::max(rep, std::abs(m.repeat_offset_fs[i]));
+  const double scale = v.time_constant_scale;
+  return {{"valve", "time_constant_s", list_text(v.time_constant_s.data(), v.time_constant_s.size(), scale)},
+          {"valve", "dead_time_s", list_text(v.dead_time_s.data(), v.dead_time_s.size(), 1.0)},
+          {"valve", "pressure_at_max_bar", fmt::format("{:.6g}", v.pressure_at_max_pa * 1e-5)},
+          {"valve", "time_constant_scale", "1.0"},
+          {"valve", "linearity_fs", fmt::format("{:.6g}", v.linearity_fs)},
+          {"valve", "hysteresis_fs", fmt::format("{:.6g}", std::abs(v.hysteresis_fs))},
+          {"valve", "repeatability_fs", fmt::format("{:.6g}", rep)}};
+}
+
+std::vector<KeyValue> mechanics_values(const MechanicsModel& m) {
+  const auto& r = m.robot;
+  const auto& e = r.effects;
+  const Mat3& I = r.body.inertia_O;
+  std::string inertia = "[";
+  for (int i = 0; i < 3; ++i) {
+    inertia += fmt::format("{}[{:.6g}, {:.6g}, {:.6g}]", i ? ", " : "", I(i, 0), I(i, 1), I(i, 2));
+  }
+  inertia += "]";
+  const double com_m[3] = {r.body.com.x(), r.body.com.y(), r.body.com.z()};
+  const double coulomb[2] = {e.joint_coulomb[0], e.joint_coulomb[1]};
+  const double viscous[2] = {e.joint_viscous[0], e.joint_viscous[1]};
+  auto on = [](bool b) { return std::string(b ? "true" : "false"); };
+  return {{"", "muscle_force_scale", list_text(r.muscle_force_scale.data(), 3, 1.0)},
+          {"muscle", "model", model::to_string(r.muscle.kind)},
+          {"body", "mass_kg", fmt::format("{:.6g}", r.body.mass_kg)},
+          {"body", "com_mm", list_text(com_m, 3, 1e3)},
+          {"body", "inertia_kg_m2", inertia},
+          {"effects", "hysteresis", on(e.hysteresis)},
+          {"effects", "hysteresis_band", fmt::format("{:.6g}", e.hysteresis_band)},
+          {"effects", "hysteresis_width", fmt::format("{:.6g}", e.hysteresis_width)},
+          {"effects", "muscle_damping", on(e.muscle_damping)},
+          {"effects", "muscle_damping_ns_per_m", fmt::format("{:.6g}", e.muscle_damping_ns_per_m)},
+          {"effects", "pulley_friction", on(e.pulley_friction)},
+          {"effects", "pulley_mu", fmt::format("{:.6g}", e.pulley_mu)},
+          {"effects", "joint_friction", on(e.joint_friction)},
+          {"effects", "joint_viscous_nms_per_rad", list_text(viscous, 2, 1.0)},
+          {"effects", "joint_coulomb_nm", list_text(coulomb, 2, 1.0)}};
+}
+
+// A figure of measured against predicted signals on one validation log, and the residuals: `columns` pairs of
+// (measured, predicted) per row of `t`.
+void draw_validation(const std::string& figure, const std::string& data, const std::string& title,
+                     const std::string& ylabel, const std::string& residual_label, const std::vector<std::string>& names,
+                     const std::vector<double>& t, const std::vector<const std::vector<double>*>& measured,
+                     const std::vector<const std::vector<double>*>& predicted) {
+  std::string dat;
+  for (std::size_t k = 0; k < t.size(); k += 2) {
+    dat += fmt::format("{:.4f}", t[k]);
+    for (std::size_t i = 0; i < names.size(); ++i) dat += fmt::format(" {:.5f} {:.5f}", (*measured[i])[k], (*predicted[i])[k]);
+    dat += "\n";
+  }
+  write_file(data, dat);
+  const std::string q = gnuplot_quote(data);
+  std::string script = "set terminal pngcairo size 1100,750 font 'sans,10'\nset output " + gnuplot_quote(figure) +
+                       "\nset multiplot layout 2,1 title " + gnuplot_quote(title) +
+                       "\nset grid\nset ylabel " + gnuplot_quote(ylabel) + "\nset key outside right\nplot ";
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    script += fmt::format("{}{} using 1:{} with lines lw 1 lc rgb '{}' title '{} measured', {} using 1:{} with lines "
+                          "dt 2 lw 1.5 lc rgb 'black' title '{} predicted'",
+                          i ? ", " : "", q, 2 + 2 * i, kSeriesColour[i], names[i], q, 3 + 2 * i, names[i]);
+  }
+  script += "\nset xlabel 'time [s]'\nset ylabel " + gnuplot_quote(residual_label) + "\nplot ";
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    script += fmt::format("{}{} using 1:(${}-${}) with lines lw 1 lc rgb '{}' title '{}'", i ? ", " : "", q, 2 + 2 * i,
+                          3 + 2 * i, kSeriesColour[i], names[i]);
+  }
+  script += "\nunset multiplot\n";
+  std::string err;
+  if (!run_gnuplot(script, &err)) throw Error(Problem{figure, "", "", "", 0, "the figure failed: " + err});
 }
 
 }  // namespace
 
 IdentifyFiles write_identification(const IdentifyResult& r, const std::string& out_dir, bool overwrite) {
-  prepare_output_dir(out_dir, {"identification.json", "report.md", "robot.yaml", "truth.yaml", "valve.png", "valve-validation.dat"},
+  prepare_output_dir(out_dir, {"identification.json", "report.md", "robot.yaml", "truth.yaml", "valve.png",
+                               "valve-validation.dat", "platform.png", "platform-validation.dat"},
                      overwrite);
   const fs::path dir(out_dir);
   IdentifyFiles files;
@@ -906,24 +646,48 @@ IdentifyFiles write_identification(const IdentifyResult& r, const std::string& o
   files.report = (dir / "report.md").string();
   files.robot = (dir / "robot.yaml").string();
   files.truth = (dir / "truth.yaml").string();
-  files.figure = (dir / "valve.png").string();
+  if (r.has_valve) files.figure = (dir / "valve.png").string();
+  if (r.has_mechanics) files.platform_figure = (dir / "platform.png").string();
   write_file(files.json, identification_json(r));
 
-  // robot.yaml: the file it started from, with the fitted valve; loaded back to check it is what was fitted.
+  // robot.yaml: the file it started from, with the fitted values; loaded back to check it is what was fitted.
   std::ifstream in(r.robot_file);
   if (!in) throw Error(Problem{r.robot_file, "", "", "", 0, "cannot read the robot file"});
   std::stringstream ss;
   ss << in.rdbuf();
-  std::string robot = "# The robot file " + r.robot_file + " with the valve fitted by `softankle identify` (" +
-                      "identification.json beside it). The regulators' own offsets (fraction of full scale): " +
-                      fmt::format("{:.5f}, {:.5f}, {:.5f}", r.fitted.repeat_offset_fs[0], r.fitted.repeat_offset_fs[1],
-                                  r.fitted.repeat_offset_fs[2]) +
-                      "; the plant draws its offsets within repeatability_fs.\n" + robot_text_with(ss.str(), r.fitted);
-  write_file(files.robot, robot);
+  std::vector<KeyValue> values;
+  std::string header = "# The robot file " + r.robot_file + " with the " +
+                       (r.has_valve && r.has_mechanics ? "valve and the platform" : r.has_valve ? "valve" : "platform") +
+                       " fitted by `softankle identify` (identification.json beside it).";
+  if (r.has_valve) {
+    values = valve_values(r.fitted);
+    header += " The regulators' own offsets (fraction of full scale): " +
+              fmt::format("{:.5f}, {:.5f}, {:.5f}", r.fitted.repeat_offset_fs[0], r.fitted.repeat_offset_fs[1],
+                          r.fitted.repeat_offset_fs[2]) +
+              "; the plant draws its offsets within repeatability_fs.";
+  }
+  if (r.has_mechanics) {
+    const auto m = mechanics_values(r.mechanics);
+    values.insert(values.end(), m.begin(), m.end());
+  }
+  write_file(files.robot, header + "\n" + robot_text_with(ss.str(), values));
   const model::RobotParams back = config::load_robot(files.robot);
-  for (std::size_t b = 0; b < back.valve.time_constant_s.size(); ++b) {
-    if (std::abs(back.valve.time_constant_s[b] - r.fitted.valve.time_constant_s[b]) > 1e-5 * r.fitted.valve.time_constant_s[b]) {
-      throw Error(Problem{files.robot, "valve.time_constant_s", "", "", 0, "the written file does not load as fitted"});
+  if (r.has_valve) {
+    for (std::size_t b = 0; b < back.valve.time_constant_s.size(); ++b) {
+      if (std::abs(back.valve.time_constant_s[b] - r.fitted.valve.time_constant_s[b]) > 1e-5 * r.fitted.valve.time_constant_s[b]) {
+        throw Error(Problem{files.robot, "valve.time_constant_s", "", "", 0, "the written file does not load as fitted"});
+      }
+    }
+  }
+  if (r.has_mechanics) {
+    for (std::size_t i = 0; i < 3; ++i) {
+      if (std::abs(back.muscle_force_scale[i] - r.mechanics.robot.muscle_force_scale[i]) > 1e-5) {
+        throw Error(Problem{files.robot, "muscle_force_scale", "", "", 0, "the written file does not load as fitted"});
+      }
+    }
+    if (std::abs(back.effects.hysteresis_band - r.mechanics.robot.effects.hysteresis_band) > 1e-6 ||
+        std::abs(back.body.mass_kg - r.mechanics.robot.body.mass_kg) > 1e-5 * r.mechanics.robot.body.mass_kg) {
+      throw Error(Problem{files.robot, "effects", "", "", 0, "the written file does not load as fitted"});
     }
   }
   write_file(files.truth,
@@ -934,9 +698,10 @@ IdentifyFiles write_identification(const IdentifyResult& r, const std::string& o
 
   // report.md
   std::string md = fmt::format("# Identification: {}\n\nStarted from `{}`; {} samples fitted in {} iterations ({}); "
-                               "residual sigma {:.4g} bar, autocorrelation inflation {:.3g}, condition {:.3g}.\n\n",
-                               r.model, r.robot_file, r.fit_samples, r.iterations, r.termination, r.residual_sigma_bar,
-                               r.inflation, r.condition);
+                               "residual sigma {:.4g} {} (the last fit), autocorrelation inflation {:.3g}, condition "
+                               "{:.3g}.\n\n",
+                               r.model, r.robot_file, r.fit_samples, r.iterations, r.termination, r.residual_sigma,
+                               r.residual_unit, r.inflation, r.condition);
   md += "| parameter | start | value | stderr | 95 % interval | identifiable |" + std::string(r.has_truth ? " truth |" : "") +
         "\n|---|---|---|---|---|---|" + (r.has_truth ? "---|" : "") + "\n";
   for (const auto& p : r.parameters) {
@@ -947,49 +712,47 @@ IdentifyFiles write_identification(const IdentifyResult& r, const std::string& o
     if (r.has_truth) md += " " + (p.truth ? format_value(*p.truth) : "—") + " |";
     md += "\n";
   }
-  md += "\n## Validation (data not used for the fit)\n\n| log | signal | samples | RMSE [bar] | fit [%] | max residual "
+  if (!r.laws.empty()) {
+    md += "\n## The force laws compared (Akaike's information criterion, N ln(RSS/N) + 2k)\n\n| law | fitted "
+          "parameters | RSS [deg²] | AIC | kept |\n|---|---|---|---|---|\n";
+    for (const auto& l : r.laws) {
+      md += fmt::format("| {} | {} | {:.6g} | {:.1f} | {} |\n", l.law, l.parameters, l.rss, l.aic, l.chosen ? "yes" : "");
+    }
+  }
+  md += "\n## Validation (data not used for the fit)\n\n| log | signal | samples | RMSE | fit [%] | max residual "
         "autocorrelation (lags 1-50) | lags outside the 99 % band |\n|---|---|---|---|---|---|---|\n";
   for (const auto& s : r.validation) {
-    md += fmt::format("| `{}` | {} | {} | {:.4g} | {:.2f} | {:.3f} | {:.0f} % |\n", s.file, s.signal, s.samples, s.rmse,
-                      s.fit_pct, s.max_autocorrelation, 100.0 * s.outside_band_fraction);
+    md += fmt::format("| `{}` | {} | {} | {:.4g} {} | {:.2f} | {:.3f} | {:.0f} % |\n", s.file, s.signal, s.samples, s.rmse,
+                      s.unit, s.fit_pct, s.max_autocorrelation, 100.0 * s.outside_band_fraction);
   }
   if (!r.warnings.empty()) {
     md += "\n## Warnings\n\n";
     for (const auto& w : r.warnings) md += "- " + w + "\n";
   }
-  md += "\n![measured and predicted pressures on validation data](valve.png)\n";
+  if (r.has_valve) md += "\n![measured and predicted pressures on validation data](valve.png)\n";
+  if (r.has_mechanics) md += "\n![measured and predicted angles on validation data](platform.png)\n";
   write_file(files.report, md);
 
-  // valve.png: the first validation log's stretch, measured against predicted, and the residuals.
-  if (!r.validation.empty()) {
-    const ValveLog log = read_valve_log(r.validation.front().file);
+  // The figures: the first validation log of each fit, measured against predicted, and the residuals.
+  auto first_validation = [&](const char* unit) -> const SignalValidation* {
+    for (const auto& v : r.validation) {
+      if (v.unit == unit) return &v;
+    }
+    return nullptr;
+  };
+  if (const SignalValidation* v = r.has_valve ? first_validation("bar") : nullptr) {
+    const ValveLog log = read_valve_log(v->file);
     const auto pred = predict_valve_pressures(log, r.fitted);
-    std::string dat;
-    for (std::size_t k = 0; k < log.size(); k += 2) {
-      dat += fmt::format("{:.4f}", log.t_s[k]);
-      for (std::size_t i = 0; i < 3; ++i) dat += fmt::format(" {:.5f} {:.5f}", log.pressure_bar[i][k], pred[i][k]);
-      dat += "\n";
-    }
-    const std::string data = (dir / "valve-validation.dat").string();
-    write_file(data, dat);
-    const std::string q = gnuplot_quote(data);
-    std::string script = "set terminal pngcairo size 1100,750 font 'sans,10'\nset output " + gnuplot_quote(files.figure) +
-                         "\nset multiplot layout 2,1 title " + gnuplot_quote("valve model on " + log.file) +
-                         "\nset grid\nset ylabel 'pressure [bar]'\nset key outside right\nplot ";
-    for (int i = 0; i < 3; ++i) {
-      script += fmt::format("{}{} using 1:{} with lines lw 1 lc rgb '{}' title 'p{} measured', {} using 1:{} with lines "
-                            "dt 2 lw 1.5 lc rgb 'black' title 'p{} predicted'",
-                            i ? ", " : "", q, 2 + 2 * i, kSeriesColour[static_cast<std::size_t>(i)], i + 1, q, 3 + 2 * i,
-                            i + 1);
-    }
-    script += "\nset xlabel 'time [s]'\nset ylabel 'residual [bar]'\nplot ";
-    for (int i = 0; i < 3; ++i) {
-      script += fmt::format("{}{} using 1:(${}-${}) with lines lw 1 lc rgb '{}' title 'p{}'", i ? ", " : "", q, 2 + 2 * i,
-                            3 + 2 * i, kSeriesColour[static_cast<std::size_t>(i)], i + 1);
-    }
-    script += "\nunset multiplot\n";
-    std::string err;
-    if (!run_gnuplot(script, &err)) throw Error(Problem{files.figure, "", "", "", 0, "the figure failed: " + err});
+    draw_validation(files.figure, (dir / "valve-validation.dat").string(), "valve model on " + log.file,
+                    "pressure [bar]", "residual [bar]", {"p1", "p2", "p3"}, log.t_s,
+                    {&log.pressure_bar[0], &log.pressure_bar[1], &log.pressure_bar[2]}, {&pred[0], &pred[1], &pred[2]});
+  }
+  if (const SignalValidation* v = r.has_mechanics ? first_validation("deg") : nullptr) {
+    const MechanicsLog log = read_mechanics_log(v->file);
+    const auto pred = predict_mechanics_angles(log, r.mechanics);
+    draw_validation(files.platform_figure, (dir / "platform-validation.dat").string(), "platform model on " + log.file,
+                    "angle [deg]", "residual [deg]", {"theta", "phi"}, log.t_s, {&log.angle_deg[0], &log.angle_deg[1]},
+                    {&pred[0], &pred[1]});
   }
   return files;
 }

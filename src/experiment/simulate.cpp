@@ -134,6 +134,17 @@ SimulateOutcome simulate(const sim::Scenario& scenario_in, const SimulateRequest
     const auto& r = robot.plant().state().repeat_offset_fs;
     tv["repeat_offset_fs"] = acc ? nlohmann::json::array({r[0], r[1], r[2]}) : nlohmann::json::array({0.0, 0.0, 0.0});
     j["truth"]["valve"] = tv;
+    // The platform's mass properties and the effects as the plant has them (a switched-off effect is zero), for
+    // `softankle identify --model muscle|hysteresis|friction`'s truth.
+    const auto& e = pc.effects;
+    j["truth"]["body"] = {{"mass_kg", pc.body.mass_kg},
+                          {"com_mm", {pc.body.com.x() * 1e3, pc.body.com.y() * 1e3, pc.body.com.z() * 1e3}}};
+    j["truth"]["effects"] = {{"hysteresis_band", e.hysteresis_band},
+                             {"hysteresis_width", e.hysteresis_width},
+                             {"muscle_damping_ns_per_m", e.muscle_damping_ns_per_m},
+                             {"pulley_mu", e.pulley_mu},
+                             {"joint_coulomb_nm", {e.joint_coulomb[0], e.joint_coulomb[1]}},
+                             {"joint_viscous_nms_per_rad", {e.joint_viscous[0], e.joint_viscous[1]}}};
   }
   if (out.setup.subject) {
     const auto& s = *out.setup.subject;

@@ -838,7 +838,8 @@ PYBIND11_MODULE(_softankle, m) {
   }, py::arg("file"), py::arg("out_dir"), py::arg("jobs"), py::arg("overwrite"));
   m.def("identify", [](const std::vector<std::string>& logs, const std::vector<std::string>& validate,
                        const std::string& model, const std::string& robot, double holdout, int jobs,
-                       const std::string& out_dir, bool overwrite) {
+                       const std::string& out_dir, bool overwrite, const std::string& law, double mass_kg,
+                       const std::vector<double>& com_mm) {
     experiment::IdentifyRequest req;
     req.logs = logs;
     req.validation_logs = validate;
@@ -846,12 +847,19 @@ PYBIND11_MODULE(_softankle, m) {
     req.robot_file = robot;
     req.holdout_fraction = holdout;
     req.threads = jobs;
+    req.law = law;
+    if (!std::isnan(mass_kg)) req.mass_kg = mass_kg;
+    if (com_mm.size() == 3) {
+      req.com_mm = Vec3(com_mm[0], com_mm[1], com_mm[2]);
+    } else if (!com_mm.empty()) {
+      throw Error(Problem{"", "com_mm", std::to_string(com_mm.size()) + " values", "three values X, Y, Z [mm]"});
+    }
     py::gil_scoped_release release;
     const experiment::IdentifyResult r = experiment::identify(req);
     if (!out_dir.empty()) (void)experiment::write_identification(r, out_dir, overwrite);
     return experiment::identification_json(r);
   }, py::arg("logs"), py::arg("validate"), py::arg("model"), py::arg("robot"), py::arg("holdout"), py::arg("jobs"),
-     py::arg("out_dir"), py::arg("overwrite"));
+     py::arg("out_dir"), py::arg("overwrite"), py::arg("law"), py::arg("mass_kg"), py::arg("com_mm"));
   m.def("read_log", &read_log, py::arg("path"));
   m.def("simulate", &simulate, py::arg("scenario_path"), py::arg("scenario"), py::arg("controller"),
         py::arg("controller_file"), py::arg("controller_config"), py::arg("seed"), py::arg("overrides"),

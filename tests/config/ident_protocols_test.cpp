@@ -101,7 +101,7 @@ TEST(IdentProtocols, EachRunsToItsEndWithinItsStatedMotion) {
   const std::string dir = config::default_scenario_dir() + "/";
   const std::vector<std::pair<std::string, double>> protocols{
       {"ident-valve-steps", 16.0}, {"ident-valve-prbs", 5.0}, {"ident-chirp", 3.0},
-      {"ident-static-triangle", 10.0}, {"ident-friction", 8.0}};
+      {"ident-static-triangle", 10.0}, {"ident-friction", 8.0}, {"ident-roll-triangle", 10.0}};
   for (const auto& [name, max_deg] : protocols) {
     experiment::SimulateRequest req;
     req.scenario_path = dir + name + ".yaml";

@@ -110,8 +110,8 @@ TEST(Identify, RecoversTheSimulatedRobotsValvesOverTenSeeds) {
     // The residuals are the sensors' noise (0.005 bar), except where the simulated regulator's hysteresis direction
     // chatters on a plateau (model::valve_regulated_command's known defect: seed 2's 1.5-bar plateau of valve 2,
     // 0.0062 bar), which no parameter near the truth reproduces sample for sample.
-    EXPECT_GT(r.residual_sigma_bar, 0.0048) << "seed " << seed;
-    EXPECT_LT(r.residual_sigma_bar, seed == 2 ? 0.0065 : 0.0052) << "seed " << seed;
+    EXPECT_GT(r.residual_sigma, 0.0048) << "seed " << seed;
+    EXPECT_LT(r.residual_sigma, seed == 2 ? 0.0065 : 0.0052) << "seed " << seed;
     for (const auto& p : r.parameters) {
       if (!p.identifiable) continue;
       ASSERT_TRUE(p.truth.has_value()) << p.name;
@@ -262,13 +262,17 @@ TEST(Identify, BadInputIsNamed) {
   ASSERT_FALSE(probs.empty());
   EXPECT_NE(probs[0].issue.find("gap"), std::string::npos) << probs[0].message();
   EXPECT_EQ(probs[0].line, 502);
-  // A model that is not built, and a holdout outside its range.
+  // A model that does not exist, a platform's fit on a log without angles, and a holdout outside its range.
   IdentifyRequest req;
   req.logs = {bad.string()};
-  req.model = "friction";
+  req.model = "torque";
   probs = test::problems_of([&] { (void)identify(req); });
   ASSERT_FALSE(probs.empty());
   EXPECT_EQ(probs[0].key, "--model");
+  req.model = "friction";
+  probs = test::problems_of([&] { (void)identify(req); });
+  ASSERT_FALSE(probs.empty());
+  EXPECT_EQ(probs[0].key, "theta_deg") << probs[0].message();
   req.model = "valve";
   req.holdout_fraction = 0.95;
   probs = test::problems_of([&] { (void)identify(req); });

@@ -454,4 +454,9 @@ def test_identify_from_python_is_the_command_lines(tmp_path):
     assert (tmp_path / "py" / "robot.yaml").is_file()
     assert sa.load_robot(tmp_path / "py" / "robot.yaml").valve_time_constants_s[2] == pytest.approx(tc["value"], rel=1e-5)
     with pytest.raises(sa.Error, match="--model"):
-        sa.identify(log, model="friction")
+        sa.identify(log, model="torque")
+    # The platform's fit takes the weighed platform; a mass out of range is named before any fit runs.
+    with pytest.raises(sa.Error, match="--mass-kg"):
+        sa.identify(log, model="muscle", mass_kg=500.0)
+    with pytest.raises(sa.Error, match="com_mm"):
+        sa.identify(log, model="muscle", com_mm=[1.0, 2.0])
