@@ -722,8 +722,9 @@ IdentifyFiles write_identification(const IdentifyResult& r, const std::string& o
   md += "\n## Validation (data not used for the fit)\n\n| log | signal | samples | RMSE | fit [%] | max residual "
         "autocorrelation (lags 1-50) | lags outside the 99 % band |\n|---|---|---|---|---|---|---|\n";
   for (const auto& s : r.validation) {
-    md += fmt::format("| `{}` | {} | {} | {:.4g} {} | {:.2f} | {:.3f} | {:.0f} % |\n", s.file, s.signal, s.samples, s.rmse,
-                      s.unit, s.fit_pct, s.max_autocorrelation, 100.0 * s.outside_band_fraction);
+    md += fmt::format("| `{}` | {} | {} | {:.4g} {} | {} | {:.3f} | {:.0f} % |\n", s.file, s.signal, s.samples, s.rmse,
+                      s.unit, std::isfinite(s.fit_pct) ? fmt::format("{:.2f}", s.fit_pct) : "— (hardly moves)",
+                      s.max_autocorrelation, 100.0 * s.outside_band_fraction);
   }
   if (!r.warnings.empty()) {
     md += "\n## Warnings\n\n";

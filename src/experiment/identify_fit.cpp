@@ -201,7 +201,7 @@ FitOutcome fit_least_squares(const FitProblem& prob) {
       ceres::Solver::Options o;
       o.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
       o.num_threads = 1;  // the threads are the cost's (FitCost)
-      o.max_num_iterations = 60;
+      o.max_num_iterations = prob.max_iterations;
       o.function_tolerance = 1e-7;  // of the cost: a change in chi-square of about 0.01, far below one
       o.gradient_tolerance = 1e-14;
       o.parameter_tolerance = 1e-8;

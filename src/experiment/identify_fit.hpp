@@ -43,6 +43,7 @@ struct FitProblem {
   /// Why parameter j is not excited by the logs (a warning's text).
   std::function<std::string(int j)> not_excited;
   int threads = 1;
+  int max_iterations = 60;  ///< Levenberg-Marquardt iterations per pass
   std::function<void(int iteration, double cost)> progress;
 };
 

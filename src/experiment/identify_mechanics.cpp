@@ -498,6 +498,9 @@ void identify_mechanics(const IdentifyRequest& req, const model::RobotParams& ro
     }
     prob.threads = threads;
     prob.progress = req.progress;
+    // A law that fits converges in 10-20 iterations on the protocols; one that does not (a law far from the
+    // robot's, in a comparison) is stopped at 30, said so, and loses by its criterion anyway.
+    prob.max_iterations = 30;
     const model::RobotParams* b = &lr.base;
     prob.residuals = [&, b](const std::vector<double>& th, int, const std::vector<double>*) {
       std::vector<double> r;
