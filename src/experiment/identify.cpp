@@ -215,25 +215,7 @@ ValveLog read_valve_log(const std::string& log_csv) {
       }
     }
   }
-  std::vector<double> dt(n - 1);
-  for (std::size_t k = 1; k < n; ++k) dt[k - 1] = log.t_s[k] - log.t_s[k - 1];
-  std::vector<double> sorted = dt;
-  std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2), sorted.end());
-  log.period_s = sorted[sorted.size() / 2];
-  if (!(log.period_s >= 1e-4 && log.period_s <= 0.02)) {
-    throw Error(Problem{log_csv, "t_s", fmt::format("{}", log.period_s), "a period in [0.1, 20] ms", 0,
-                        "the log's median period"});
-  }
-  if (log.t_s.back() - log.t_s.front() < 1.0) {
-    throw Error(Problem{log_csv, "t_s", fmt::format("{}", log.t_s.back() - log.t_s.front()), "at least 1 s", 0,
-                        "the log is too short to identify from"});
-  }
-  for (std::size_t k = 0; k < dt.size(); ++k) {
-    if (!(dt[k] > 0.0) || dt[k] > 5.0 * log.period_s) {
-      throw Error(Problem{log_csv, "t_s", fmt::format("{}", log.t_s[k + 1]), "rows one period apart", static_cast<int>(k + 3),
-                          "the log has a gap or goes back in time here (a lost stretch cannot be predicted)"});
-    }
-  }
+  log.period_s = check_log_timing(log_csv, log.t_s);
   return log;
 }
 

@@ -125,6 +125,32 @@ std::string format_value(double x) {
   return fmt::format("{:.5g}", x);
 }
 
+double check_log_timing(const std::string& log_csv, const std::vector<double>& t_s) {
+  const std::size_t n = t_s.size();
+  if (n < 2) throw Error(Problem{log_csv, "", "", "at least 1 s of a log", 0, "the log has fewer than two rows"});
+  double period = 0.0;
+  std::vector<double> dt(n - 1);
+  for (std::size_t k = 1; k < n; ++k) dt[k - 1] = t_s[k] - t_s[k - 1];
+  std::vector<double> sorted = dt;
+  std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2), sorted.end());
+  period = sorted[sorted.size() / 2];
+  if (!(period >= 1e-4 && period <= 0.02)) {
+    throw Error(Problem{log_csv, "t_s", fmt::format("{}", period), "a period in [0.1, 20] ms", 0,
+                        "the log's median period"});
+  }
+  if (t_s.back() - t_s.front() < 1.0) {
+    throw Error(Problem{log_csv, "t_s", fmt::format("{}", t_s.back() - t_s.front()), "at least 1 s", 0,
+                        "the log is too short to identify from"});
+  }
+  for (std::size_t k = 0; k < dt.size(); ++k) {
+    if (!(dt[k] > 0.0) || dt[k] > 5.0 * period) {
+      throw Error(Problem{log_csv, "t_s", fmt::format("{}", t_s[k + 1]), "rows one period apart", static_cast<int>(k + 3),
+                          "the log has a gap or goes back in time here (a lost stretch cannot be predicted)"});
+    }
+  }
+  return period;
+}
+
 FitOutcome fit_least_squares(const FitProblem& prob) {
   const auto np = static_cast<int>(prob.params.size());
   const auto& info = prob.params;

@@ -73,6 +73,9 @@ SignalValidation validate_signal(const std::string& file, const std::string& sig
                                  const std::vector<double>& y, const std::vector<double>& yhat, std::size_t skip,
                                  std::size_t count);
 
+/// A log's median period [s], after checking its rows: a period in [0.1, 20] ms, at least 1 s long, rows one period
+/// apart (no gap over 5 periods, never back in time). Throws Error naming the file, t_s and the row.
+double check_log_timing(const std::string& log_csv, const std::vector<double>& t_s);
 /// Autocorrelation of r at lags 1..lags.
 std::vector<double> autocorrelation(const std::vector<double>& r, int lags);
 /// "0.0123" with 5 significant digits, "—" when not finite.

@@ -18,6 +18,7 @@
 #include "softankle/model/kinematics.hpp"
 #include "softankle/model/muscle.hpp"
 #include "softankle/runtime/record.hpp"
+#include "softankle/sim/plant.hpp"
 
 namespace softankle::experiment {
 
@@ -88,21 +89,10 @@ State add(const State& x, const State& d, double h) {
   return y;
 }
 
-// The effects as the plant takes them (sim/plant.cpp, effective_effects): a switched-off effect is zero.
-model::EffectsParams effective(model::EffectsParams e) {
-  if (!e.hysteresis) e.hysteresis_band = 0.0;
-  if (!e.muscle_damping) e.muscle_damping_ns_per_m = 0.0;
-  if (!e.pulley_friction) e.pulley_mu = 0.0;
-  if (!e.joint_friction) {
-    e.joint_viscous.setZero();
-    e.joint_coulomb.setZero();
-  }
-  return e;
-}
 
 void predict(const MechanicsLog& log, const MechanicsModel& m, std::size_t count, double* theta, double* phi) {
   model::RobotParams r = m.robot;
-  r.effects = effective(r.effects);
+  r.effects = sim::effective_effects(r.effects);
   const Derivative f{&r, model::home_lengths(r.geometry)};
   State x;
   const std::size_t n0 = std::min<std::size_t>(20, log.size());
@@ -352,25 +342,7 @@ MechanicsLog read_mechanics_log(const std::string& log_csv) {
       }
     }
   }
-  std::vector<double> dt(n - 1);
-  for (std::size_t k = 1; k < n; ++k) dt[k - 1] = log.t_s[k] - log.t_s[k - 1];
-  std::vector<double> sorted = dt;
-  std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2), sorted.end());
-  log.period_s = sorted[sorted.size() / 2];
-  if (!(log.period_s >= 1e-4 && log.period_s <= 0.02)) {
-    throw Error(Problem{log_csv, "t_s", fmt::format("{}", log.period_s), "a period in [0.1, 20] ms", 0,
-                        "the log's median period"});
-  }
-  if (log.t_s.back() - log.t_s.front() < 1.0) {
-    throw Error(Problem{log_csv, "t_s", fmt::format("{}", log.t_s.back() - log.t_s.front()), "at least 1 s", 0,
-                        "the log is too short to identify from"});
-  }
-  for (std::size_t k = 0; k < dt.size(); ++k) {
-    if (!(dt[k] > 0.0) || dt[k] > 5.0 * log.period_s) {
-      throw Error(Problem{log_csv, "t_s", fmt::format("{}", log.t_s[k + 1]), "rows one period apart", static_cast<int>(k + 3),
-                          "the log has a gap or goes back in time here (a lost stretch cannot be predicted)"});
-    }
-  }
+  log.period_s = detail::check_log_timing(log_csv, log.t_s);
   return log;
 }
 

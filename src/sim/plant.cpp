@@ -34,17 +34,6 @@ using X = StateVec<10>;
   return c;
 }
 
-// Effects switched off are zeroed, so that the model functions need no flags.
-model::EffectsParams effective_effects(model::EffectsParams e) {
-  if (!e.hysteresis) e.hysteresis_band = 0.0;
-  if (!e.muscle_damping) e.muscle_damping_ns_per_m = 0.0;
-  if (!e.pulley_friction) e.pulley_mu = 0.0;
-  if (!e.joint_friction) {
-    e.joint_viscous.setZero();
-    e.joint_coulomb.setZero();
-  }
-  return e;
-}
 
 // Generalised torque of the strap/soft tissue that resists the misaligned ankle centre moving away from where the
 // (fixed) shank holds it, plus the tissue force in the fixed frame.
@@ -57,6 +46,18 @@ Vec2 misalignment_torque(const model::Subject& s, const Vec2& q, const Vec2& qd,
   return Jp.transpose() * f;
 }
 }  // namespace
+
+// Effects switched off are zeroed, so that the model functions need no flags.
+model::EffectsParams effective_effects(model::EffectsParams e) {
+  if (!e.hysteresis) e.hysteresis_band = 0.0;
+  if (!e.muscle_damping) e.muscle_damping_ns_per_m = 0.0;
+  if (!e.pulley_friction) e.pulley_mu = 0.0;
+  if (!e.joint_friction) {
+    e.joint_viscous.setZero();
+    e.joint_coulomb.setZero();
+  }
+  return e;
+}
 
 
 // Everything that depends on the pose only, computed once per derivative evaluation (two sine-cosine pairs, or

@@ -17,6 +17,7 @@
 #include "softankle/experiment/identify.hpp"
 #include "softankle/experiment/simulate.hpp"
 #include "support/files.hpp"
+#include "support/identify_logs.hpp"
 #include "support/problems.hpp"
 #include "support/temp_dir.hpp"
 
@@ -25,17 +26,8 @@ namespace {
 
 namespace fs = std::filesystem;
 using test::TempDir;
-
-std::string protocol_log(const TempDir& d, const std::string& name, std::uint64_t seed) {
-  SimulateRequest req;
-  req.scenario_path = std::string(SOFTANKLE_SOURCE_DIR) + "/scenarios/ident-" + name + ".yaml";
-  req.out_dir = (d.path / fmt::format("{}-{}", name, seed)).string();
-  req.seed_override = seed;
-  req.has_seed_override = true;
-  const auto out = simulate(req, config::default_controller_maker());
-  EXPECT_TRUE(out.completed()) << name;
-  return req.out_dir + "/log.csv";
-}
+using test::param;
+using test::protocol_log;
 
 nlohmann::json summary_of(const std::string& log) {
   std::ifstream in(fs::path(log).parent_path() / "summary.json");
@@ -139,13 +131,6 @@ TEST(IdentifyPlatform, ThePredictorIsThePlantsPlatform) {
 
 namespace softankle::experiment {
 namespace {
-
-const IdentifiedParameter& param(const IdentifyResult& r, const std::string& name) {
-  for (const auto& p : r.parameters) {
-    if (p.name == name) return p;
-  }
-  throw std::runtime_error("no parameter " + name);
-}
 
 // Two seeds (two robots: each its own muscle strengths, regulator offsets and noise), the roll and the friction
 // protocols fitted (their last 30 % held out), the weighed platform given. The estimates come within a few per cent

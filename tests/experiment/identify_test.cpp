@@ -19,6 +19,7 @@
 #include "softankle/core/error.hpp"
 #include "softankle/experiment/simulate.hpp"
 #include "support/files.hpp"
+#include "support/identify_logs.hpp"
 #include "support/problems.hpp"
 #include "support/shell.hpp"
 #include "support/temp_dir.hpp"
@@ -28,25 +29,8 @@ namespace {
 
 namespace fs = std::filesystem;
 using test::TempDir;
-
-// Runs scenarios/ident-NAME.yaml on the simulated robot with `seed` into DIR/NAME; returns its log.
-std::string protocol_log(const TempDir& d, const std::string& name, std::uint64_t seed) {
-  SimulateRequest req;
-  req.scenario_path = std::string(SOFTANKLE_SOURCE_DIR) + "/scenarios/ident-" + name + ".yaml";
-  req.out_dir = (d.path / fmt::format("{}-{}", name, seed)).string();
-  req.seed_override = seed;
-  req.has_seed_override = true;
-  const auto out = simulate(req, config::default_controller_maker());
-  EXPECT_TRUE(out.completed()) << name;
-  return req.out_dir + "/log.csv";
-}
-
-const IdentifiedParameter& param(const IdentifyResult& r, const std::string& name) {
-  for (const auto& p : r.parameters) {
-    if (p.name == name) return p;
-  }
-  throw std::runtime_error("no parameter " + name);
-}
+using test::param;
+using test::protocol_log;
 
 // The plant's valves as summary.json records them, with the robot file's supply and integrator.
 ValveModel true_model(const std::string& log) {

@@ -161,5 +161,8 @@ model::RobotParams make_true_robot(const model::RobotParams& nominal, const mode
                                    std::uint64_t seed);
 /// The nominal robot the controller uses: every unmodelled effect switched off.
 model::RobotParams make_nominal_robot(const model::RobotParams& robot);
+/// The effects as the plant takes them: an effect switched off has its coefficients zeroed, so that the model's
+/// functions need no flags (identification's platform predictor takes them the same way).
+model::EffectsParams effective_effects(model::EffectsParams e);
 
 }  // namespace softankle::sim
