@@ -5,7 +5,8 @@
 # checks that collect names its tasks, resubmits them with --resubmit-missing and checks the table again; then runs a
 # small `softankle calibrate` locally and with --slurm, and checks that collecting it gives the local sample and
 # calibration.json (docs/calibration.md). Stops every
-# daemon it started, whatever happens. Fails (never skips) when Slurm cannot be started, saying why.
+# daemon it started, whatever happens (scripts/slurm-lib.sh). Fails (never skips) when Slurm cannot be started, saying
+# why.
 #   bash scripts/slurm-test.sh build/ci/softankle tests/studies/slurm-64.yaml /tmp/softankle-slurm
 set -euo pipefail
 if [ $# -ne 3 ]; then echo "usage: $0 SOFTANKLE STUDY WORK" >&2; exit 2; fi
@@ -13,90 +14,18 @@ softankle=$(realpath "$1")
 study=$(realpath "$2")
 work=$3
 fail() { echo "slurm-test: $*" >&2; exit 1; }
-for c in munged slurmctld slurmd sbatch squeue sinfo; do
-  command -v "$c" >/dev/null || fail "cannot start Slurm: $c not found (Debian's slurm-wlm and munge: bash scripts/install-deps.sh)"
-done
-rm -rf "$work"
-mkdir -p "$work"/state "$work"/spool "$work"/munge
-chmod 700 "$work/munge"
-work=$(realpath "$work")
-pids=()
-cleanup() {
-  for f in "$work/slurmd.pid" "$work/slurmctld.pid" "$work/munge/munged.pid"; do
-    [ -f "$f" ] && kill "$(cat "$f")" 2>/dev/null || true
-  done
-  sleep 1
-  for f in "$work/slurmd.pid" "$work/slurmctld.pid" "$work/munge/munged.pid"; do
-    [ -f "$f" ] && kill -9 "$(cat "$f")" 2>/dev/null || true
-  done
-}
-trap cleanup EXIT
-logs() { for f in "$work"/slurmctld.log "$work"/slurmd.log "$work"/munge/munged.log; do [ -f "$f" ] && tail -n 20 "$f" >&2; done; }
-free_port() { /usr/bin/python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])'; }
-host=$(hostname -s)
-ctld_port=$(free_port)
-slurmd_port=$(free_port)
-while [ "$slurmd_port" = "$ctld_port" ]; do slurmd_port=$(free_port); done
-# munge's key, made here (the package's own is not needed): 1024 random bytes, readable by root only.
-head -c 1024 /dev/urandom > "$work/munge/munge.key"
-chmod 400 "$work/munge/munge.key"
-cat > "$work/slurm.conf" <<CONF
-ClusterName=softankle-check
-SlurmctldHost=$host
-SlurmUser=root
-SlurmdUser=root
-AuthType=auth/munge
-AuthInfo=socket=$work/munge/munge.sock
-CredType=cred/munge
-StateSaveLocation=$work/state
-SlurmdSpoolDir=$work/spool
-SlurmctldPidFile=$work/slurmctld.pid
-SlurmdPidFile=$work/slurmd.pid
-SlurmctldPort=$ctld_port
-SlurmdPort=$slurmd_port
-ProctrackType=proctrack/linuxproc
-TaskPlugin=task/none
-SelectType=select/cons_tres
-SelectTypeParameters=CR_CPU
-SchedulerType=sched/backfill
-ReturnToService=2
-MpiDefault=none
-JobAcctGatherType=jobacct_gather/none
-AccountingStorageType=accounting_storage/none
-SlurmctldLogFile=$work/slurmctld.log
-SlurmdLogFile=$work/slurmd.log
-NodeName=$host CPUs=$(nproc) State=UNKNOWN
-PartitionName=check Nodes=$host Default=YES MaxTime=INFINITE State=UP
-CONF
-export SLURM_CONF="$work/slurm.conf"
-munged --force --socket="$work/munge/munge.sock" --key-file="$work/munge/munge.key" \
-  --pid-file="$work/munge/munged.pid" --log-file="$work/munge/munged.log" --seed-file="$work/munge/seed" ||
-  { logs; fail "cannot start munged"; }
-slurmctld -f "$SLURM_CONF" || { logs; fail "cannot start slurmctld"; }
-slurmd -f "$SLURM_CONF" || { logs; fail "cannot start slurmd"; }
-for _ in $(seq 1 60); do
-  state=$(sinfo -h -o %t 2>/dev/null || true)
-  [ "$state" = "idle" ] && break
-  sleep 0.5
-done
-[ "$state" = "idle" ] || { logs; fail "the node did not come up (sinfo: '${state:-no answer}')"; }
-echo "slurm-test: Slurm is up on $host (slurmctld port $ctld_port, slurmd port $slurmd_port)"
-
-wait_job() {
-  for _ in $(seq 1 600); do
-    [ -z "$(squeue -h -j "$1" 2>/dev/null)" ] && return 0
-    sleep 0.5
-  done
-  logs
-  fail "job $1 did not finish in 300 s"
-}
+# shellcheck source=scripts/slurm-lib.sh
+source "$(dirname "$(realpath "$0")")/slurm-lib.sh"
+trap slurm_stop EXIT
+slurm_start "$work"
+work=$SLURM_WORK
 
 t0=$(date +%s.%N)
 "$softankle" study run "$study" --out "$work/local" --quiet >/dev/null
 t1=$(date +%s.%N)
 job=$("$softankle" study run "$study" --out "$work/slurm" --slurm --tasks-per-job 8 --max-parallel 2 2>/dev/null)
 echo "slurm-test: submitted job $job"
-wait_job "$job"
+slurm_wait_job "$job"
 "$softankle" study collect "$work/slurm" || { cat "$work"/slurm/slurm/*.out >&2 || true; fail "collect found missing or failed tasks"; }
 t2=$(date +%s.%N)
 cmp "$work/local/results.csv" "$work/slurm/results.csv" || fail "the job array's table differs from the local run's"
@@ -113,7 +42,7 @@ grep -q "missing tasks: 3,11,19,27,35,43,51,59 (array tasks 3)" "$work/collect.t
 out=$("$softankle" study collect "$work/slurm" --resubmit-missing --json || true)
 again=$(echo "$out" | sed -n 's/.*"resubmitted_job": "\([0-9]*\)".*/\1/p')
 [ -n "$again" ] || fail "--resubmit-missing submitted nothing"
-wait_job "$again"
+slurm_wait_job "$again"
 "$softankle" study collect "$work/slurm" >/dev/null || fail "collect after the resubmission found missing tasks"
 cmp "$work/local/results.csv" "$work/slurm/results.csv" || fail "the table after the resubmission differs"
 echo "slurm-test: the resubmitted array task (job $again) completed the table again"
@@ -130,7 +59,7 @@ cal=(calibrate --sets 12 --periods 1 --seed 3 --ranges "$work/ranges.yaml")
 job=$("$softankle" "${cal[@]}" --out "$work/cal-slurm" --slurm --robots-per-job 4 --max-parallel 2 --quiet) ||
   fail "calibrate --slurm failed"
 echo "slurm-test: submitted the calibration as job $job"
-wait_job "$job"
+slurm_wait_job "$job"
 ls "$work"/cal-slurm/shards/robots-*.jsonl >/dev/null 2>&1 || { cat "$work"/cal-slurm/slurm/*.out >&2 || true; fail "the calibration's array tasks wrote no shard"; }
 collected=$("$softankle" "${cal[@]}" --out "$work/cal-slurm") || fail "collecting the calibration failed"
 echo "$collected" | grep -q "resumed: 13 of the 13 robots" || { echo "$collected" >&2; fail "collect ran robots the array should have run"; }
