@@ -85,6 +85,19 @@ std::string data_path(const std::string& out_dir, const std::string& id, const s
 
 // ---- the figures
 
+// One panel of the actuators' figures from a table whose columns 2-4 are the desired positions, 5-7 the measured ones
+// and 8-10 their errors [mm]: desired (dashed) and measured positions, or the errors.
+std::string actuator_panel(const std::string& d, bool errors) {
+  std::string sc = errors ? "set ylabel 'error x - x_d (mm)'\nplot " : "set ylabel 'actuator position (mm)'\nplot ";
+  for (int i = 0; i < 3; ++i) {
+    const char* sep = i < 2 ? ", " : "\n";
+    sc += errors ? fmt::format("{} u 1:{} w l lc rgb '{}' t 'e_{}'{}", d, 8 + i, kActuatorColour[i], i + 1, sep)
+                 : fmt::format("{} u 1:{} w l lc rgb '{}' dt 2 t 'x_{{{},d}}', {} u 1:{} w l lc rgb '{}' t 'x_{}'{}", d,
+                               2 + i, kActuatorColour[i], i + 1, d, 5 + i, kActuatorColour[i], i + 1, sep);
+  }
+  return sc;
+}
+
 // Figure 5: step response, actuator positions and errors.
 FigureJob step_figure(const ReproduceResult& r, const std::string& dir) {
   FigureJob job;
@@ -115,18 +128,7 @@ FigureJob step_figure(const ReproduceResult& r, const std::string& dir) {
     for (const auto& c : cs) {
       const std::string d = q(data_path(dir, "fig5-step", c));
       sc += fmt::format("set title '{}' noenhanced\nset xlabel 'time (s)'\nset xrange [{}:{}]\n", display_name(c), from, te);
-      if (row == 0) {
-        sc += "set ylabel 'actuator position (mm)'\nplot ";
-        for (int i = 0; i < 3; ++i) {
-          sc += fmt::format("{} u 1:{} w l lc rgb '{}' dt 2 t 'x_{{{},d}}', {} u 1:{} w l lc rgb '{}' t 'x_{}'{}", d, 2 + i,
-                            kActuatorColour[i], i + 1, d, 5 + i, kActuatorColour[i], i + 1, i < 2 ? ", " : "\n");
-        }
-      } else {
-        sc += "set ylabel 'error x - x_d (mm)'\nplot ";
-        for (int i = 0; i < 3; ++i) {
-          sc += fmt::format("{} u 1:{} w l lc rgb '{}' t 'e_{}'{}", d, 8 + i, kActuatorColour[i], i + 1, i < 2 ? ", " : "\n");
-        }
-      }
+      sc += actuator_panel(d, row == 1);
     }
   }
   sc += "unset multiplot\n";
@@ -185,17 +187,8 @@ FigureJob sine_figure(const ReproduceResult& r, const std::string& dir, bool ang
         for (int j = 0; j < 2; ++j) {
           sc += fmt::format("{} u 1:{} w l lc rgb '{}' t 'e_{}'{}", d, 6 + j, kAxisColour[j], kAxisName[j], j < 1 ? ", " : "\n");
         }
-      } else if (row == 0) {
-        sc += "set ylabel 'actuator position (mm)'\nplot ";
-        for (int i = 0; i < 3; ++i) {
-          sc += fmt::format("{} u 1:{} w l lc rgb '{}' dt 2 t 'x_{{{},d}}', {} u 1:{} w l lc rgb '{}' t 'x_{}'{}", d, 2 + i,
-                            kActuatorColour[i], i + 1, d, 5 + i, kActuatorColour[i], i + 1, i < 2 ? ", " : "\n");
-        }
       } else {
-        sc += "set ylabel 'error x - x_d (mm)'\nplot ";
-        for (int i = 0; i < 3; ++i) {
-          sc += fmt::format("{} u 1:{} w l lc rgb '{}' t 'e_{}'{}", d, 8 + i, kActuatorColour[i], i + 1, i < 2 ? ", " : "\n");
-        }
+        sc += actuator_panel(d, row == 1);
       }
     }
   }
