@@ -494,7 +494,7 @@ std::string identification_json(const IdentifyResult& r) {
 namespace {
 
 struct KeyValue {
-  std::string section, key, value;  ///< section "": a top-level key
+  std::string section, key, value;  ///< section: the dotted path of the mappings the key is in ("": a top-level key)
 };
 
 std::string list_text(const double* a, std::size_t n, double scale) {
@@ -508,7 +508,8 @@ std::string list_text(const double* a, std::size_t n, double scale) {
 // below it) gets the flow form and loses the block.
 std::string robot_text_with(const std::string& text, const std::vector<KeyValue>& values) {
   std::istringstream in(text);
-  std::string line, out, section;
+  std::string line, out;
+  std::vector<std::pair<std::size_t, std::string>> parents;  // the open mappings: (indent, key)
   std::size_t replaced = 0;
   std::size_t block_indent = std::string::npos;  // dropping the block under a replaced key
   while (std::getline(in, line)) {
@@ -518,18 +519,20 @@ std::string robot_text_with(const std::string& text, const std::vector<KeyValue>
       block_indent = std::string::npos;
     }
     const std::size_t colon = line.find(':');
-    if (indent == 0 && line[0] != '#' && colon != std::string::npos) section = line.substr(0, colon);
-    if (indent != std::string::npos && line[indent] != '#' && colon != std::string::npos && colon > indent &&
-        (indent == 0 || indent == 2)) {
+    if (indent != std::string::npos && line[indent] != '#' && line.compare(indent, 2, "- ") != 0 &&
+        colon != std::string::npos && colon > indent) {
+      while (!parents.empty() && parents.back().first >= indent) parents.pop_back();
+      std::string section;  // the dotted path of the mappings this key is in ("" at the top)
+      for (const auto& [ind, k] : parents) section += (section.empty() ? "" : ".") + k;
       const std::string key = line.substr(indent, colon - indent);
-      const std::string in_section = indent == 0 ? "" : section;
       for (const auto& kv : values) {
-        if (kv.key != key || kv.section != in_section) continue;
+        if (kv.key != key || kv.section != section) continue;
         const std::size_t hash = line.find('#', colon);
         line = line.substr(0, colon + 1) + " " + kv.value + (hash != std::string::npos ? "  " + line.substr(hash) : "");
         block_indent = indent;
         ++replaced;
       }
+      parents.emplace_back(indent, key);
     }
     out += line + "\n";
   }
@@ -567,7 +570,7 @@ std::vector<KeyValue> mechanics_values(const MechanicsModel& m) {
   const double coulomb[2] = {e.joint_coulomb[0], e.joint_coulomb[1]};
   const double viscous[2] = {e.joint_viscous[0], e.joint_viscous[1]};
   auto on = [](bool b) { return std::string(b ? "true" : "false"); };
-  return {{"", "muscle_force_scale", list_text(r.muscle_force_scale.data(), 3, 1.0)},
+  std::vector<KeyValue> v = {{"", "muscle_force_scale", list_text(r.muscle_force_scale.data(), 3, 1.0)},
           {"muscle", "model", model::to_string(r.muscle.kind)},
           {"body", "mass_kg", fmt::format("{:.6g}", r.body.mass_kg)},
           {"body", "com_mm", list_text(com_m, 3, 1e3)},
@@ -582,6 +585,20 @@ std::vector<KeyValue> mechanics_values(const MechanicsModel& m) {
           {"effects", "joint_friction", on(e.joint_friction)},
           {"effects", "joint_viscous_nms_per_rad", list_text(viscous, 2, 1.0)},
           {"effects", "joint_coulomb_nm", list_text(coulomb, 2, 1.0)}};
+  // The fitted law's shape (identify_mechanics.cpp's law_parameters).
+  switch (r.muscle.kind) {
+    case model::MuscleModelKind::kSarosi:
+      v.push_back({"muscle.sarosi", "d", fmt::format("{:.8g}", r.muscle.sarosi.d)});
+      break;
+    case model::MuscleModelKind::kTonduLopez:
+      v.push_back({"muscle.tondu_lopez", "alpha0_deg", fmt::format("{:.8g}", rad2deg(r.muscle.tondu.alpha0_rad))});
+      v.push_back({"muscle.tondu_lopez", "k", fmt::format("{:.8g}", r.muscle.tondu.k)});
+      break;
+    case model::MuscleModelKind::kChouHannaford:
+      v.push_back({"muscle.chou_hannaford", "thread_length_mm", fmt::format("{:.8g}", r.muscle.chou.thread_length_m * 1e3)});
+      break;
+  }
+  return v;
 }
 
 // A figure of measured against predicted signals on one validation log, and the residuals: `columns` pairs of

@@ -215,10 +215,40 @@ std::vector<MechParameter> mechanics_parameters() {
   return p;
 }
 
+// The force law's own shape, for the law being fitted: what the strengths (a factor on the whole law) leave free.
+// Sarosi's F = (a p + b) e^(c k) + d p k + e p + f: d, the contraction's effect on the force per bar (most of the
+// muscle's stiffness at the protocols' pressures), and f, the force at no pressure (where it starts to pull); a, b,
+// c and e move what the strengths and these two move near the home contraction. Tondu-Lopez: alpha0 and k (r0 only
+// scales it). Chou-Hannaford: the thread's length b (the turns n only scale it).
+std::vector<MechParameter> law_parameters(model::MuscleModelKind kind) {
+  using R = model::RobotParams;
+  std::vector<MechParameter> p;
+  switch (kind) {
+    case model::MuscleModelKind::kSarosi:
+      p.push_back({{"muscle.sarosi.d", "N/(bar %)", -30.0, 10.0, 1.0, 1e-6, -1, false, ""}, Group::kMuscle,
+                   [](const R& r) { return r.muscle.sarosi.d; }, [](R* r, double v) { r->muscle.sarosi.d = v; }});
+      break;
+    case model::MuscleModelKind::kTonduLopez:
+      p.push_back({{"muscle.tondu_lopez.alpha0_deg", "deg", 10.0, 40.0, 1.0, 1e-6, -1, false, ""}, Group::kMuscle,
+                   [](const R& r) { return rad2deg(r.muscle.tondu.alpha0_rad); },
+                   [](R* r, double v) { r->muscle.tondu.alpha0_rad = deg2rad(v); }});
+      p.push_back({{"muscle.tondu_lopez.k", "-", 0.5, 3.0, 0.1, 1e-7, -1, false, ""}, Group::kMuscle,
+                   [](const R& r) { return r.muscle.tondu.k; }, [](R* r, double v) { r->muscle.tondu.k = v; }});
+      break;
+    case model::MuscleModelKind::kChouHannaford:
+      p.push_back({{"muscle.chou_hannaford.thread_length_mm", "mm", 400.0, 700.0, 10.0, 1e-5, -1, false, ""},
+                   Group::kMuscle, [](const R& r) { return 1e3 * r.muscle.chou.thread_length_m; },
+                   [](R* r, double v) { r->muscle.chou.thread_length_m = 1e-3 * v; }});
+      break;
+  }
+  return p;
+}
+
 // The simulated robot's values of the parameters, from the logs' summary.json (truth.muscle_force_scale and
 // truth.effects); none when a log has none or the logs' robots differ in one.
 std::vector<std::optional<double>> read_mechanics_truth(const std::vector<MechanicsLog>& logs,
-                                                        const std::vector<MechParameter>& params) {
+                                                        const std::vector<MechParameter>& params,
+                                                        model::MuscleModelKind kind) {
   std::vector<std::optional<double>> t(params.size());
   bool first = true;
   for (const auto& log : logs) {
@@ -243,7 +273,29 @@ std::vector<std::optional<double>> read_mechanics_truth(const std::vector<Mechan
     } catch (const nlohmann::json::exception&) {
       return {};
     }
+    // The law's coefficients have a truth only where the plant's law is the one fitted (truth.muscle, recorded since
+    // the law's shape is fitted).
+    bool law_known = false;
+    if (j["truth"].contains("muscle")) {
+      try {
+        const auto& mu = j["truth"]["muscle"];
+        model::MuscleModelKind plant_kind{};
+        law_known = model::parse_muscle_model(mu.at("model").get<std::string>(), &plant_kind) && plant_kind == kind;
+        const auto& sa = mu.at("sarosi");
+        r.muscle.sarosi = {sa.at("a").get<double>(), sa.at("b").get<double>(), sa.at("c").get<double>(),
+                           sa.at("d").get<double>(), sa.at("e").get<double>(), sa.at("f").get<double>()};
+        r.muscle.tondu.alpha0_rad = deg2rad(mu.at("tondu_lopez").at("alpha0_deg").get<double>());
+        r.muscle.tondu.k = mu.at("tondu_lopez").at("k").get<double>();
+        r.muscle.chou.thread_length_m = 1e-3 * mu.at("chou_hannaford").at("thread_length_mm").get<double>();
+      } catch (const nlohmann::json::exception&) {
+        law_known = false;
+      }
+    }
     for (std::size_t k = 0; k < params.size(); ++k) {
+      if (params[k].fit.name.rfind("muscle.", 0) == 0 && !law_known) {
+        t[k].reset();
+        continue;
+      }
       const double x = params[k].get(r);
       if (first) {
         t[k] = x;
@@ -437,20 +489,21 @@ void identify_mechanics(const IdentifyRequest& req, const model::RobotParams& ro
   // One RK4 step per period (the plant takes the robot file's two): the predicted angles differ by a few 1e-4 deg
   // at most (IdentifyPlatform.ThePredictorIsThePlantsPlatform), and the fit takes half the time.
   const int substeps = 1;
-  auto model_at = [&](const model::RobotParams& b, const std::vector<double>& th) {
+  auto model_at = [&](const model::RobotParams& b, const std::vector<MechParameter>& ps, const std::vector<double>& th) {
     MechanicsModel m;
     m.robot = b;
-    for (std::size_t j = 0; j < params.size(); ++j) params[j].set(&m.robot, th[j]);
+    for (std::size_t j = 0; j < ps.size(); ++j) ps[j].set(&m.robot, th[j]);
     m.substeps = substeps;
     return m;
   };
-  const auto truth = read_mechanics_truth(fit_logs, params);
   const int threads = req.threads > 0 ? req.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
 
   struct LawResult {
     FitProblem prob;
     FitOutcome outcome;
     model::RobotParams base;
+    std::vector<MechParameter> params;  ///< the problem's: the chosen ones and, with the muscles, the law's shape
+    std::vector<std::optional<double>> truth;
     double rss = 0.0;
   };
   std::vector<LawResult> done;
@@ -459,7 +512,12 @@ void identify_mechanics(const IdentifyRequest& req, const model::RobotParams& ro
     lr.base = base;
     lr.base.muscle.kind = kind;
     FitProblem& prob = lr.prob;
-    for (const auto& p : params) {
+    lr.params = params;
+    if (has("muscle")) {
+      for (auto& p : law_parameters(kind)) lr.params.push_back(p);
+    }
+    lr.truth = read_mechanics_truth(fit_logs, lr.params, kind);
+    for (const auto& p : lr.params) {
       prob.params.push_back(p.fit);
       prob.start.push_back(p.get(lr.base));
     }
@@ -474,10 +532,11 @@ void identify_mechanics(const IdentifyRequest& req, const model::RobotParams& ro
     // robot's, in a comparison) is stopped at 30, said so, and loses by its criterion anyway.
     prob.max_iterations = 30;
     const model::RobotParams* b = &lr.base;
-    prob.residuals = [&, b](const std::vector<double>& th, int, const std::vector<double>*) {
+    const std::vector<MechParameter>* ps = &lr.params;
+    prob.residuals = [&, b, ps](const std::vector<double>& th, int, const std::vector<double>*) {
       std::vector<double> r;
       r.reserve(rows);
-      const MechanicsModel m = model_at(*b, th);
+      const MechanicsModel m = model_at(*b, *ps, th);
       std::array<std::vector<double>, 2> pred;
       std::vector<double> y, yhat;
       for (const auto& s : fit) {
@@ -516,11 +575,11 @@ void identify_mechanics(const IdentifyRequest& req, const model::RobotParams& ro
     res.laws[best].chosen = true;
   }
   const LawResult& chosen = done[best];
-  add_fit_to_result(chosen.prob, chosen.outcome, truth, &res);
-  res.has_truth = res.has_truth || !truth.empty();
+  add_fit_to_result(chosen.prob, chosen.outcome, chosen.truth, &res);
+  res.has_truth = res.has_truth || !chosen.truth.empty();
   res.residual_unit = "deg";
   res.has_mechanics = true;
-  res.mechanics = model_at(chosen.base, chosen.outcome.value);
+  res.mechanics = model_at(chosen.base, chosen.params, chosen.outcome.value);
 
   // Validation on the rows not fitted: each log simulated from its start, compared on the held-out rows.
   for (const auto& s : val) {

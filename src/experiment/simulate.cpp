@@ -6,6 +6,7 @@
 #include "softankle/control/smc.hpp"
 #include "softankle/core/error.hpp"
 #include "softankle/experiment/output.hpp"
+#include "softankle/model/muscle.hpp"
 #include "softankle/runtime/sim_backend.hpp"
 #include "json.hpp"
 
@@ -145,6 +146,15 @@ SimulateOutcome simulate(const sim::Scenario& scenario_in, const SimulateRequest
                              {"pulley_mu", e.pulley_mu},
                              {"joint_coulomb_nm", {e.joint_coulomb[0], e.joint_coulomb[1]}},
                              {"joint_viscous_nms_per_rad", {e.joint_viscous[0], e.joint_viscous[1]}}};
+    // The plant's static force law and every law's coefficients (identify's truth for the law's shape).
+    const auto& mu = pc.muscle;
+    j["truth"]["muscle"] = {
+        {"model", model::to_string(mu.kind)},
+        {"sarosi",
+         {{"a", mu.sarosi.a}, {"b", mu.sarosi.b}, {"c", mu.sarosi.c}, {"d", mu.sarosi.d}, {"e", mu.sarosi.e},
+          {"f", mu.sarosi.f}}},
+        {"tondu_lopez", {{"r0_mm", mu.tondu.r0_m * 1e3}, {"alpha0_deg", rad2deg(mu.tondu.alpha0_rad)}, {"k", mu.tondu.k}}},
+        {"chou_hannaford", {{"thread_length_mm", mu.chou.thread_length_m * 1e3}, {"turns", mu.chou.turns}}}};
   }
   if (out.setup.subject) {
     const auto& s = *out.setup.subject;

@@ -135,14 +135,14 @@ namespace {
 // Two seeds (two robots: each its own muscle strengths, regulator offsets and noise), the roll and the friction
 // protocols fitted (their last 30 % held out), the weighed platform given. The estimates come within a few per cent
 // of the truth, but their 95 % intervals are narrower than those errors (docs/identification.md, "The platform's
-// fit": measured over 10 seeds, 17 of 80 intervals hold the truth): the test holds what is true, each estimate
+// fit": measured over 10 seeds, 26 of 90 intervals hold the truth): the test holds what is true, each estimate
 // within its stated relative error, and counts the intervals.
 TEST(IdentifyPlatform, RecoversTheSimulatedPlatformWithinItsStatedErrors) {
   TempDir d("softankle-identify-platform");
   const std::vector<std::pair<std::string, double>> tolerance{
       {"muscle_force_scale[0]", 0.10},    {"muscle_force_ratio[1]", 0.005}, {"muscle_force_ratio[2]", 0.005},
       {"effects.hysteresis_band", 0.05},  {"effects.hysteresis_width", 0.10}, {"effects.pulley_mu", 0.05},
-      {"effects.joint_coulomb_nm[0]", 0.25}, {"effects.joint_coulomb_nm[1]", 0.25}};
+      {"effects.joint_coulomb_nm[0]", 0.25}, {"effects.joint_coulomb_nm[1]", 0.25}, {"muscle.sarosi.d", 0.005}};
   int inside = 0, counted = 0;
   for (std::uint64_t seed = 1; seed <= 2; ++seed) {
     IdentifyRequest req;
@@ -163,7 +163,7 @@ TEST(IdentifyPlatform, RecoversTheSimulatedPlatformWithinItsStatedErrors) {
       const IdentifiedParameter& p = param(r, name);
       ASSERT_TRUE(p.truth.has_value()) << name;
       EXPECT_TRUE(p.identifiable) << name << " seed " << seed << ": " << p.note;
-      EXPECT_NEAR(p.value, *p.truth, tol * *p.truth) << name << " seed " << seed;
+      EXPECT_NEAR(p.value, *p.truth, tol * std::abs(*p.truth)) << name << " seed " << seed;
       ++counted;
       inside += (*p.truth >= p.ci_lo && *p.truth <= p.ci_hi) ? 1 : 0;
     }
@@ -180,6 +180,8 @@ TEST(IdentifyPlatform, RecoversTheSimulatedPlatformWithinItsStatedErrors) {
         EXPECT_NEAR(back.muscle_force_scale[i], r.mechanics.robot.muscle_force_scale[i], 1e-5);
       }
       EXPECT_NEAR(back.effects.pulley_mu, param(r, "effects.pulley_mu").value, 1e-6);
+      EXPECT_NEAR(back.muscle.sarosi.d, param(r, "muscle.sarosi.d").value, 1e-6);
+      EXPECT_EQ(back.muscle.sarosi.c, r.mechanics.robot.muscle.sarosi.c);  // the law's other coefficients as they were
       EXPECT_NEAR(back.body.mass_kg, *req.mass_kg, 1e-6);
       EXPECT_NEAR(back.body.com.x(), 5e-3, 1e-9);
       EXPECT_TRUE(fs::exists(files.platform_figure));
@@ -211,6 +213,12 @@ TEST(IdentifyPlatform, TheForceLawsAreComparedByAic) {
   EXPECT_LT(r.laws[0].aic, r.laws[1].aic - 10.0);
   EXPECT_LT(r.laws[0].aic, r.laws[2].aic - 10.0);
   EXPECT_EQ(r.mechanics.robot.muscle.kind, model::MuscleModelKind::kSarosi);
+  // Each law is fitted with its own shape (Tondu-Lopez's alpha0 and k, Chou-Hannaford's thread length); Sarosi's d
+  // beside the three strengths, and it finds its truth (the plant's law).
+  EXPECT_EQ(r.laws[0].parameters, 4);
+  const IdentifiedParameter& d_coeff = param(r, "muscle.sarosi.d");
+  ASSERT_TRUE(d_coeff.truth.has_value());
+  EXPECT_NEAR(d_coeff.value, *d_coeff.truth, 0.005 * std::abs(*d_coeff.truth));
 }
 
 TEST(IdentifyPlatform, BadInputIsNamed) {
