@@ -27,6 +27,10 @@ using test::run_shell;
 using test::ShellResult;
 const std::string kCli = SOFTANKLE_CLI;
 namespace fs = std::filesystem;
+// Real-time runs that the machine itself stalled (the supervisor stopping them, as it must) are tried this many times
+// in all. Two were not enough once in a local CI run: both stalled in the AddressSanitizer pass (comm-watchdog, then
+// a 5.7-ms period: loop-overrun), with nothing else running.
+constexpr int kStallAttempts = 3;
 
 // The data folder of a test.
 struct Data {
@@ -69,7 +73,7 @@ TEST(SessionCli, ASessionKilledMidwayIsInterruptedWithItsLogReadable) {
   ShellResult r;
   std::unique_ptr<Data> d;
   std::string data;
-  for (int attempt = 0; attempt < 2; ++attempt) {
+  for (int attempt = 0; attempt < kStallAttempts; ++attempt) {
     d = std::make_unique<Data>();
     data = " --data " + d->dir.string();
     ASSERT_EQ(run_shell(kCli + " patient add --code K1 --side right --mass-kg 70 --height-m 1.7" + data).code, 0);
@@ -127,11 +131,12 @@ struct ServeSim {
 // stall limit (a loaded 2-core CI machine once held the session's loop for 73 ms: loop-overrun), or the box's
 // simulated robot held back while the loop's clock runs on, so that its pressures lag the loop's own valve model by
 // more than 0.6 bar for 50 ms (pressure-tracking, once in CI at a direction change of the ROM assessment; a real
-// robot's pressures are physics and are never held), or its samples stop (comm-watchdog). Such a run is tried once
-// more, with a new box, and said so. Any other end, or a second stop, is what the test sees.
+// robot's pressures are physics and are never held), or its samples stop (comm-watchdog). Such a run is tried again
+// (at most kStallAttempts runs in all), with a new box, and said so. Any other end, or a stop on the last run, is
+// what the test sees.
 ShellResult run_against_box(const std::string& box_args, const std::string& command, std::string* endpoint) {
   ShellResult r;
-  for (int attempt = 0; attempt < 2; ++attempt) {
+  for (int attempt = 0; attempt < kStallAttempts; ++attempt) {
     {
       ServeSim box(box_args);
       if (box.endpoint.empty()) return {-1, "serve-sim gave no endpoint: " + box.first};
