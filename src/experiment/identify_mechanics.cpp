@@ -217,9 +217,9 @@ std::vector<MechParameter> mechanics_parameters() {
 
 // The force law's own shape, for the law being fitted: what the strengths (a factor on the whole law) leave free.
 // Sarosi's F = (a p + b) e^(c k) + d p k + e p + f: d, the contraction's effect on the force per bar (most of the
-// muscle's stiffness at the protocols' pressures), and f, the force at no pressure (where it starts to pull); a, b,
-// c and e move what the strengths and these two move near the home contraction. Tondu-Lopez: alpha0 and k (r0 only
-// scales it). Chou-Hannaford: the thread's length b (the turns n only scale it).
+// muscle's stiffness at the protocols' pressures); the others are held (freeing f as well, the force at no pressure,
+// left the common strength unidentified: docs/identification.md). Tondu-Lopez: alpha0 and k (r0 only scales it).
+// Chou-Hannaford: the thread's length b (the turns n only scale it).
 std::vector<MechParameter> law_parameters(model::MuscleModelKind kind) {
   using R = model::RobotParams;
   std::vector<MechParameter> p;
@@ -531,12 +531,11 @@ void identify_mechanics(const IdentifyRequest& req, const model::RobotParams& ro
     // A law that fits converges in 10-20 iterations on the protocols; one that does not (a law far from the
     // robot's, in a comparison) is stopped at 30, said so, and loses by its criterion anyway.
     prob.max_iterations = 30;
-    const model::RobotParams* b = &lr.base;
-    const std::vector<MechParameter>* ps = &lr.params;
-    prob.residuals = [&, b, ps](const std::vector<double>& th, int, const std::vector<double>*) {
+    // (the law's robot and parameters by value: the problem outlives this iteration's lr, which is moved into done)
+    prob.residuals = [&, b = lr.base, ps = lr.params](const std::vector<double>& th, int, const std::vector<double>*) {
       std::vector<double> r;
       r.reserve(rows);
-      const MechanicsModel m = model_at(*b, *ps, th);
+      const MechanicsModel m = model_at(b, ps, th);
       std::array<std::vector<double>, 2> pred;
       std::vector<double> y, yhat;
       for (const auto& s : fit) {
