@@ -7,6 +7,7 @@
 
 #include "commands.hpp"
 #include "softankle/console/console.hpp"
+#include "validators.hpp"
 
 namespace softankle::apps {
 namespace {
@@ -23,6 +24,7 @@ int cmd_console(const console::ConsoleOptions& opt) {
     std::printf("listening beyond loopback: every /api/ request needs this token (the URL above carries it)\n");
   }
   std::printf("softankle console: open the address above in a browser; Ctrl-C stops (protective stop, then exit)\n");
+  if (opt.cpu >= 0) std::printf("the loop runs on CPU %d alone; keep the browser off it (docs/runtime.md)\n", opt.cpu);
   std::fflush(stdout);
   install_stop_signal_handler(on_console_signal);
   std::thread watcher([&c] {
@@ -55,6 +57,7 @@ void add_console_command(CLI::App& app, Registry& reg) {
                   "pause the session when its page sent no heartbeat for this long (0.3 to 10 s; default 1)")
       ->check(CLI::Range(0.3, 10.0));
   sub->add_flag("!--no-realtime", opt.realtime_setup, "do not ask for mlockall and SCHED_FIFO");
+  sub->add_option("--cpu", opt.cpu, kCpuHelp)->type_name("N");
   reg.on(sub, [] { return cmd_console(opt); });
 }
 

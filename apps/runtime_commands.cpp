@@ -182,6 +182,7 @@ void add_run(CLI::App& app, Registry& reg) {
       ->check(CLI::Range(0.0, 1e6));
   sub->add_flag("--fast", req->fast, "fast mode: simulated time, no sleeping (sim backend only)");
   sub->add_flag("--no-rt", *no_rt, "do not ask for locked memory and a real-time priority");
+  sub->add_option("--cpu", req->cpu, kCpuHelp)->type_name("N");
   sub->add_flag("--quiet", *quiet, "no status line");
   sub->add_flag("--json", *json, "print the summary as one JSON object");
   sub->add_option("--comm-timeout-ms", req->comm_timeout_ms,

@@ -331,6 +331,7 @@ void add_session_commands(CLI::App& app, Registry& reg) {
   run->add_option("--subject", run_req.subject, "the simulated patient (config/subjects.yaml, 1 to 5)")
       ->check(CLI::Range(1, 5));
   run->add_flag("--fast", run_req.fast, "simulated time, as fast as possible (sim backend)");
+  run->add_option("--cpu", run_req.cpu, kCpuHelp)->type_name("N");
   run->add_option("--patient-strength", run_req.simulated_strength,
                   "the simulated patient's voluntary strength, a fraction of a healthy peak (0 to 1; default "
                   "config/subjects.yaml's)")

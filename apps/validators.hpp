@@ -23,6 +23,12 @@ inline std::string finite_number_check(std::string& text) {
 /// ->check(kFiniteNumber) on every numeric option (before its range).
 inline const CLI::Validator kFiniteNumber{finite_number_check, "FINITE", "finite number"};
 
+/// --cpu N of the real-time commands (run, session run, console): the help text shared by all three. The value is
+/// checked by runtime::check_loop_cpu() (exit 2 naming the CPUs this process may use).
+inline constexpr const char* kCpuHelp =
+    "real time: the loop's thread alone on this CPU, the command's other threads (log writer, web server) kept off "
+    "it; keep other programs (a browser) off it too, e.g. taskset or isolcpus (docs/runtime.md)";
+
 /// ->transform(kListItem) on a comma-list option (->delimiter(',')), after its ->transform(CLI::IsMember(...)) (CLI11
 /// runs the transform added last first): an empty item is named as such rather than as a value not in the set.
 inline std::string list_item_check(std::string& text) {

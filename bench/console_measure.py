@@ -4,6 +4,10 @@ sends the heartbeats), and by the console with two headless Chromium pages on th
 from the robot's sample to the screen; the live page's JavaScript heap over a long session.
 
     /usr/bin/python3 bench/console_measure.py --softankle build/ci/softankle [--seconds 60] [--memory-minutes 10]
+                                              [--cpu N]
+
+--cpu N gives the loop's thread CPU N alone (`--cpu N` of `session run` and `console`) and keeps this script, the
+browsers and the stream readers it starts off that CPU (their affinity, inherited from this process).
 
 Debian's /usr/bin/python3 (python3-selenium); prints one JSON object. Each session: passive-rom for a simulated
 patient, real time with SCHED_FIFO (as root). Run it on a quiet machine: the figures are the loop's own timing.
@@ -42,7 +46,8 @@ def summary_of(data, session_id):
     con.close()
     with open(os.path.join(d, "summary.json")) as f:
         s = json.load(f)
-    return {"mean_cycle_work_us": s["mean_cycle_work_us"], "max_cycle_work_us": s["max_cycle_work_us"],
+    return {"mean_cycle_work_us": s["mean_cycle_work_us"], "median_cycle_work_us": s["median_cycle_work_us"],
+            "p99_cycle_work_us": s["p99_cycle_work_us"], "max_cycle_work_us": s["max_cycle_work_us"],
             "cycles": s["cycles"], "overruns": s["overruns"], "max_latency_us": s["max_latency_us"]}
 
 
@@ -55,9 +60,18 @@ def browser():
     return webdriver.Chrome(service=Service("/usr/bin/chromedriver"), options=o)
 
 
+CPU_ARGS = []  # ["--cpu", "N"] with --cpu
+ALL_CPUS = os.sched_getaffinity(0)  # softankle is started with all of them: it keeps its own threads off N
+
+
+def all_cpus():
+    os.sched_setaffinity(0, ALL_CPUS)
+
+
 def console_session(sk, data, seconds, pages, memory_every_s=0.0, streams=0):
-    proc = subprocess.Popen([sk, "console", "--data", data, "--listen", "127.0.0.1:0"], stdout=subprocess.PIPE,
-                            stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL, text=True)
+    proc = subprocess.Popen([sk, "console", "--data", data, "--listen", "127.0.0.1:0"] + CPU_ARGS,
+                            stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL, text=True, preexec_fn=all_cpus)
     url = proc.stdout.readline().strip()
     drivers, out = [], {}
     stop = threading.Event()
@@ -113,7 +127,15 @@ def main():
     ap.add_argument("--memory-minutes", type=float, default=0.0)
     ap.add_argument("--only-long", action="store_true", help="only the long session (with --memory-minutes)")
     ap.add_argument("--keep", help="keep the data folder here (new) instead of a temporary one")
+    ap.add_argument("--cpu", type=int, help="the loop's CPU alone; this script and its browsers kept off it")
     a = ap.parse_args()
+    if a.cpu is not None:
+        others = os.sched_getaffinity(0) - {a.cpu}
+        if a.cpu not in os.sched_getaffinity(0) or not others:
+            ap.error(f"--cpu {a.cpu}: this process may use CPUs {sorted(os.sched_getaffinity(0))}; "
+                     "give one of them that leaves another")
+        os.sched_setaffinity(0, others)  # the browsers, chromedriver and curl inherit it
+        CPU_ARGS.extend(["--cpu", str(a.cpu)])
     res = {}
     with tempfile.TemporaryDirectory() as tmp:
         data = a.keep or tmp
@@ -124,8 +146,9 @@ def main():
             print(json.dumps(res, indent=2))
             return
         out = subprocess.run([a.softankle, "session", "run", "passive-rom", "--patient", "M1", "--data", data,
-                              "--repetitions", str(repetitions_for(a.seconds)), "--json"],
-                             check=True, capture_output=True, text=True, stdin=subprocess.DEVNULL)
+                              "--repetitions", str(repetitions_for(a.seconds)), "--json"] + CPU_ARGS,
+                             check=True, capture_output=True, text=True, stdin=subprocess.DEVNULL,
+                             preexec_fn=all_cpus)
         res["session_run"] = summary_of(data, json.loads(out.stdout)["session_id"])
         res["console_no_browser"] = console_session(a.softankle, data, a.seconds, 0)
         res["console_two_streams"] = console_session(a.softankle, data, a.seconds, 0, streams=2)

@@ -218,6 +218,7 @@ struct Console::Impl {
   std::mutex serve_mu;  // serve() and shutdown() may race: a stop before the listener runs must still end it
   bool shut_down = false, serve_entered = false;
   std::atomic<bool> serve_returned{false};
+  std::unique_ptr<runtime::CpuReservation> cpu_reservation;  // before any thread of the console's starts
   std::thread pump;
   std::once_flag shut;
 
@@ -407,6 +408,7 @@ struct Console::Impl {
     r.simulated_strength = opt.simulated_strength;
     r.comm_timeout_ms = opt.comm_timeout_ms;
     r.realtime_setup = opt.realtime_setup;
+    r.cpu = opt.cpu;
     return r;
   }
 
@@ -873,6 +875,7 @@ Console::Console(ConsoleOptions options) : impl_(std::make_unique<Impl>()) {
   if (experiment::backend_scheme(m.opt.backend).empty()) {
     throw Error(Problem{"", "--backend", m.opt.backend, "sim or udp://HOST:PORT"});
   }
+  m.cpu_reservation = std::make_unique<runtime::CpuReservation>(m.opt.cpu);  // checks --cpu
   if (!is_loopback(m.host)) m.token = m.opt.token.empty() ? random_token() : m.opt.token;
   std::vector<std::string> notes;
   m.pages = load_pages(m.opt.web_dir.empty() ? default_web_dir() : m.opt.web_dir, &notes);

@@ -111,6 +111,7 @@ const BackendMaker& check_request(const RunRequest& req, const BackendMakers& ba
   if (!std::isfinite(req.duration_s)) {
     throw Error(Problem{"", "--duration", fmt::format("{}", req.duration_s), "a finite number of seconds"});
   }
+  runtime::check_loop_cpu(req.cpu);
   return bm->second;
 }
 }  // namespace
@@ -183,7 +184,9 @@ RunOutcome run_setup(sim::RunSetup setup, const RunRequest& req, const runtime::
   std::string err;
   if (!loop.prepare(&err)) throw Error(err);
 
-  // 4. Threads first (they must not inherit a real-time priority), then the real-time setup of this thread.
+  // 4. Threads first (they must not inherit a real-time priority, nor the loop's CPU), then the real-time setup of
+  // this thread.
+  const runtime::CpuReservation cpu_reservation(req.fast ? -1 : req.cpu);
   writer.start();
   std::atomic<bool> done{false};
   std::thread status;
@@ -213,7 +216,8 @@ RunOutcome run_setup(sim::RunSetup setup, const RunRequest& req, const runtime::
   }
   bool fifo = false;
   if (!req.fast) {
-    const RealtimeSetup rt = runtime::enable_realtime(req.realtime_setup, req.realtime_setup ? req.rt_priority : 0);
+    const RealtimeSetup rt =
+        runtime::enable_realtime(req.realtime_setup, req.realtime_setup ? req.rt_priority : 0, req.cpu);
     fifo = rt.fifo;
     out.realtime_message = rt.message;
     if (hooks.on_message) hooks.on_message(rt.message);
@@ -316,6 +320,8 @@ RunOutcome run_setup(sim::RunSetup setup, const RunRequest& req, const runtime::
     j["max_latency_us"] = s.max_latency_s * 1e6;
     j["max_cycle_work_us"] = s.max_work_s * 1e6;
     j["mean_cycle_work_us"] = s.total_work_s / static_cast<double>(s.cycles) * 1e6;
+    j["median_cycle_work_us"] = s.median_work_s * 1e6;  // to 0.05 us
+    j["p99_cycle_work_us"] = s.p99_work_s * 1e6;
   }
   j["stop"] = {{"started_s", s.stop_started_s}, {"vented_s", s.vented_at_s},
                {"ramp_s", s.stop_started_s >= 0.0 && s.vented_at_s >= 0.0 ? s.vented_at_s - s.stop_started_s : -1.0}};

@@ -6,12 +6,14 @@
 #include <time.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
 #include <thread>
 
 #include "clock.hpp"
+#include "softankle/core/error.hpp"
 #include "softankle/model/kinematics.hpp"
 
 namespace softankle::runtime {
@@ -117,9 +119,85 @@ double DurationHistogram::quantile(double q) const noexcept {
 
 // ---- real-time setup --------------------------------------------------------------------------------------------
 
-RealtimeSetup enable_realtime(bool lock_memory, int priority) {
+std::vector<int> thread_cpus() {
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  std::vector<int> out;
+  if (pthread_getaffinity_np(pthread_self(), sizeof set, &set) != 0) return out;
+  for (int c = 0; c < CPU_SETSIZE; ++c) {
+    if (CPU_ISSET(c, &set)) out.push_back(c);
+  }
+  return out;
+}
+
+bool set_thread_cpus(const std::vector<int>& cpus) noexcept {
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  for (const int c : cpus) {
+    if (c >= 0 && c < CPU_SETSIZE) CPU_SET(c, &set);
+  }
+  const int rc = pthread_setaffinity_np(pthread_self(), sizeof set, &set);
+  if (rc != 0) errno = rc;
+  return rc == 0;
+}
+
+namespace {
+// The CPU a live CpuReservation keeps for the loop (-1: none): a thread started under it (a console's session) may
+// still take it although its own mask leaves it out.
+std::atomic<int> g_reserved_cpu{-1};
+}  // namespace
+
+void check_loop_cpu(int cpu, const std::string& option) {
+  if (cpu == -1) return;
+  std::vector<int> cpus = thread_cpus();
+  if (cpu >= 0 && cpu == g_reserved_cpu.load() && std::find(cpus.begin(), cpus.end(), cpu) == cpus.end()) {
+    cpus.insert(std::upper_bound(cpus.begin(), cpus.end(), cpu), cpu);
+  }
+  std::string list;
+  for (const int c : cpus) list += (list.empty() ? "" : ", ") + std::to_string(c);
+  const bool known = std::find(cpus.begin(), cpus.end(), cpu) != cpus.end();
+  if (!known || cpus.size() < 2) {
+    throw Error(Problem{"", option, std::to_string(cpu),
+                        cpus.size() < 2 ? "a CPU of the loop's own, beside at least one for the other threads"
+                                        : "one of the CPUs this process may use: " + list,
+                        0,
+                        cpus.size() < 2 ? "this process may use CPU " + list + " only: there is none to give the loop"
+                                        : "not a CPU this process may use"});
+  }
+}
+
+CpuReservation::CpuReservation(int cpu) {
+  if (cpu < 0) return;
+  check_loop_cpu(cpu);
+  saved_ = thread_cpus();
+  std::vector<int> rest;
+  for (const int c : saved_) {
+    if (c != cpu) rest.push_back(c);
+  }
+  if (rest.size() == saved_.size()) return;  // this thread is off it already (a reservation around this one)
+  if (!set_thread_cpus(rest)) {
+    throw Error(std::string("cannot keep the process's threads off CPU ") + std::to_string(cpu) + ": " +
+                std::strerror(errno));
+  }
+  g_reserved_cpu.store(cpu);
+  owner_ = true;
+}
+
+CpuReservation::~CpuReservation() {
+  if (!saved_.empty()) set_thread_cpus(saved_);
+  if (owner_) g_reserved_cpu.store(-1);
+}
+
+RealtimeSetup enable_realtime(bool lock_memory, int priority, int cpu) {
   RealtimeSetup r;
   std::string refused;
+  if (cpu >= 0) {
+    if (set_thread_cpus({cpu})) {
+      r.cpu = cpu;
+    } else {
+      refused += "CPU " + std::to_string(cpu) + " refused (" + std::strerror(errno) + ")";
+    }
+  }
   if (lock_memory) {
     if (::mlockall(MCL_CURRENT | MCL_FUTURE) == 0) {
       r.memory_locked = true;
@@ -148,7 +226,8 @@ RealtimeSetup enable_realtime(bool lock_memory, int priority) {
   }
   if (refused.empty()) {
     r.message = std::string("real time: ") + (r.memory_locked ? "memory locked" : "memory not locked (not asked)") +
-                ", " + (r.fifo ? "SCHED_FIFO priority " + std::to_string(r.priority) : "normal scheduling (not asked)");
+                ", " + (r.fifo ? "SCHED_FIFO priority " + std::to_string(r.priority) : "normal scheduling (not asked)") +
+                (r.cpu >= 0 ? ", CPU " + std::to_string(r.cpu) + " to itself" : "");
   } else {
     r.message = "real time not available: " + refused +
                 "; running on with what was granted (expect more jitter and overruns)";
@@ -413,6 +492,7 @@ void Loop::cycle(double t, double dt) noexcept {
     const double work_s = static_cast<double>(clock_.now_ns() - work_start) * 1e-9;
     stats_.max_work_s = std::max(stats_.max_work_s, work_s);
     stats_.total_work_s += work_s;
+    work_.add(work_s);
   }
 }
 
@@ -533,6 +613,10 @@ StopReason Loop::run() {
       index += missed;
       stats_.missed_deadlines += static_cast<std::uint64_t>(missed);
     }
+  }
+  if (work_.count() > 0) {
+    stats_.median_work_s = work_.quantile(0.5);
+    stats_.p99_work_s = work_.quantile(0.99);
   }
   if (hw_.state() == HardwareState::kActive) hw_.deactivate();
   return reason_;

@@ -11,6 +11,7 @@
 
 #include "softankle/config/loader.hpp"
 #include "softankle/experiment/output.hpp"
+#include "softankle/runtime/loop.hpp"
 #include "interaction_script.hpp"
 #include "recorded_run.hpp"
 
@@ -119,6 +120,7 @@ void check_request(const SessionRequest& req) {
     p.push_back(Problem{"", "--patient-strength", fmt::format("{}", req.simulated_strength), "0 to 1"});
   }
   if (!p.empty()) throw Error(std::move(p));
+  runtime::check_loop_cpu(req.cpu);
 }
 
 RecordedRun run_recorded(Database& db, const Patient& patient, const RunPieces& pieces, const SessionRequest& req,
@@ -165,6 +167,7 @@ RecordedRun run_recorded(Database& db, const Patient& patient, const RunPieces& 
   rr.fast = req.fast;
   rr.comm_timeout_ms = req.comm_timeout_ms;
   rr.realtime_setup = req.realtime_setup;
+  rr.cpu = req.cpu;
 
   SessionRecord& rec = out.record;
   rec.patient_id = patient.id;

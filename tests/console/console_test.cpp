@@ -2,15 +2,18 @@
 // paths out of its folder, oversized requests) and the page-lost rule on a session of the simulated robot in real
 // time. The browser's side is tests/console/browser_test.py.
 #include <gtest/gtest.h>
+#include <sched.h>
 
 #include <atomic>
 #include <set>
 #include <chrono>
+#include <filesystem>
 #include <thread>
 
 #include <nlohmann/json.hpp>
 
 #include "softankle/console/console.hpp"
+#include "softankle/runtime/loop.hpp"
 #include "softankle/session/database.hpp"
 #include "support/temp_dir.hpp"
 
@@ -27,7 +30,8 @@ struct Served {
   test::TempDir dir{"softankle-console"};
   std::unique_ptr<Console> console;
   std::thread thread;
-  explicit Served(const std::string& listen = "127.0.0.1:0", double page_timeout_s = 1.0, double abandon_s = 60.0) {
+  explicit Served(const std::string& listen = "127.0.0.1:0", double page_timeout_s = 1.0, double abandon_s = 60.0,
+                  int cpu = -1) {
     ConsoleOptions o;
     o.data_dir = dir.str();
     o.listen = listen;
@@ -37,6 +41,7 @@ struct Served {
     // Without a real-time priority, on a 2-core machine busy with other tests: the comm watchdog at its widest
     // (20 ms), so that a scheduling stall does not stop a session the test watches (CI once saw 6 stale frames).
     o.comm_timeout_ms = 20.0;
+    o.cpu = cpu;
     console = std::make_unique<Console>(o);
     thread = std::thread([this] { console->serve(); });
   }
@@ -204,8 +209,38 @@ TEST(Console, BadOptionsAreErrors) {
   o.subject = 9;
   EXPECT_THROW(Console{o}, Error);
   o.subject = 1;
+  o.cpu = CPU_SETSIZE + 5;
+  EXPECT_THROW(Console{o}, Error);
+  o.cpu = -1;
   o.web_dir = d.str();  // no pages there
   EXPECT_THROW(Console{o}, Error);
+}
+
+// --cpu N: every thread the console starts (the web server's, the stream's) stays off the loop's CPU; the thread
+// that made the console gets its CPUs back when the console is gone.
+TEST(Console, ALoopCpuKeepsTheConsolesOwnThreadsOffIt) {
+  const std::vector<int> before = runtime::thread_cpus();
+  if (before.size() < 2) GTEST_SKIP() << "one CPU: none to give the loop alone";
+  const int cpu = before.back();
+  std::set<std::string> older;
+  for (const auto& e : std::filesystem::directory_iterator("/proc/self/task")) older.insert(e.path().filename());
+  {
+    Served s("127.0.0.1:0", 1.0, 60.0, cpu);
+    auto c = s.client();
+    auto st = c.Get("/api/status");  // the server's pool is up
+    ASSERT_TRUE(st);
+    int started = 0;
+    for (const auto& e : std::filesystem::directory_iterator("/proc/self/task")) {
+      if (older.count(e.path().filename()) != 0) continue;
+      cpu_set_t set;
+      CPU_ZERO(&set);
+      if (sched_getaffinity(static_cast<pid_t>(std::stol(e.path().filename())), sizeof set, &set) != 0) continue;
+      ++started;
+      EXPECT_FALSE(CPU_ISSET(cpu, &set)) << "thread " << e.path().filename() << " may run on the loop's CPU";
+    }
+    EXPECT_GE(started, 3) << "the serving thread, the stream's pump and the server's pool";
+  }
+  EXPECT_EQ(runtime::thread_cpus(), before);
 }
 
 TEST(Console, SessionStartRefusesValuesOutsideThePatientsAndTheProtocolsRanges) {

@@ -2,6 +2,7 @@
 // before anything moves, backends by scheme, a fault ending a run with its report, and the command line itself:
 // SIGINT is a protective stop that leaves a complete log and vented valves, bad input exits with 2.
 #include <fcntl.h>
+#include <sched.h>
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/wait.h>
@@ -22,6 +23,7 @@
 #include "softankle/core/error.hpp"
 #include "softankle/experiment/run.hpp"
 #include "softankle/experiment/simulate.hpp"
+#include "softankle/runtime/loop.hpp"
 #include "softankle/runtime/sim_backend.hpp"
 
 namespace softankle::experiment {
@@ -232,6 +234,113 @@ TEST(Run, BackendsAreChosenByScheme) {
   fs::remove_all(dir);
 }
 
+// The tasks (threads) of this process and their CPU masks.
+std::map<pid_t, std::vector<int>> task_cpus() {
+  std::map<pid_t, std::vector<int>> out;
+  for (const auto& e : fs::directory_iterator("/proc/self/task")) {
+    const pid_t tid = static_cast<pid_t>(std::stol(e.path().filename().string()));
+    cpu_set_t set;
+    CPU_ZERO(&set);
+    if (sched_getaffinity(tid, sizeof set, &set) != 0) continue;  // ended meanwhile
+    std::vector<int>& cpus = out[tid];
+    for (int c = 0; c < CPU_SETSIZE; ++c) {
+      if (CPU_ISSET(c, &set)) cpus.push_back(c);
+    }
+  }
+  return out;
+}
+
+TEST(Run, ALoopCpuIsTheLoopThreadsAloneAndGivenBackAfterTheRun) {
+  const std::vector<int> before = runtime::thread_cpus();
+  if (before.size() < 2) GTEST_SKIP() << "one CPU: none to give the loop alone";
+  EXPECT_NO_THROW(runtime::check_loop_cpu(-1)) << "-1: no CPU asked for";
+  EXPECT_THROW(runtime::check_loop_cpu(-2), softankle::Error);
+  try {
+    runtime::check_loop_cpu(CPU_SETSIZE + 5, "--cpu");
+    ADD_FAILURE() << "a CPU that does not exist was accepted";
+  } catch (const softankle::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("--cpu"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find(std::to_string(before.front())), std::string::npos) << "lists the CPUs";
+  }
+
+  const int cpu = before.back();
+  const fs::path dir = temp_dir("cpu");
+  RunRequest req;
+  req.scenario_path = write_file(dir / "gentle.yaml", kGentleOpenLoop);
+  req.out_dir = (dir / "out").string();
+  req.fast = false;  // real time, 0.2 s
+  req.realtime_setup = false;
+  req.duration_s = 0.2;
+  req.cpu = cpu;
+  const auto tasks_before = task_cpus();
+  std::map<pid_t, std::vector<int>> during;
+  std::vector<int> loop_cpus;
+  pid_t loop_tid = 0;
+  RunHooks hooks;
+  hooks.on_status = [](const RunStatus&) {};  // the status thread too
+  hooks.on_start = [&](Loop&) {  // on the loop's thread, just before its first cycle
+    loop_tid = static_cast<pid_t>(gettid());
+    loop_cpus = runtime::thread_cpus();
+    during = task_cpus();
+  };
+  const RunOutcome out = run(req, test_maker(), default_backends(), hooks);
+  EXPECT_EQ(loop_cpus, std::vector<int>{cpu});
+  {  // the cycles' compute time: median and 99th percentile from the loop's histogram, within the mean's extremes
+    const auto sj = nlohmann::json::parse(out.summary_json);
+    const double median = sj.at("median_cycle_work_us"), p99 = sj.at("p99_cycle_work_us");
+    EXPECT_GT(median, 0.0);
+    EXPECT_LE(median, p99);
+    EXPECT_LE(p99, sj.at("max_cycle_work_us").get<double>());
+    EXPECT_LT(median, 1e3) << "a cycle's compute is microseconds";
+  }
+  EXPECT_NE(out.realtime_message.find("CPU " + std::to_string(cpu)), std::string::npos) << out.realtime_message;
+  int started = 0;
+  for (const auto& [tid, cpus] : during) {
+    if (tid == loop_tid || tasks_before.count(tid) != 0) continue;  // the loop, and threads older than the run
+    ++started;
+    EXPECT_EQ(std::count(cpus.begin(), cpus.end(), cpu), 0) << "a thread of the run on the loop's CPU";
+    EXPECT_FALSE(cpus.empty());
+  }
+  EXPECT_GE(started, 2) << "the log writer and the status thread";
+  EXPECT_EQ(runtime::thread_cpus(), before) << "the calling thread's CPUs given back";
+  EXPECT_EQ(read_log_csv(out.log_path).rows.size(), out.stats.cycles);
+
+  // As the console runs a session: the run's thread was started under a reservation of the same CPU (so its mask
+  // leaves the CPU out); the loop still takes it, and the thread gets its mask back after the run.
+  {
+    const runtime::CpuReservation outer(cpu);
+    std::vector<int> rest = before;
+    rest.erase(std::find(rest.begin(), rest.end(), cpu));
+    EXPECT_EQ(runtime::thread_cpus(), rest);
+    std::vector<int> inner_loop, inner_after;
+    std::string inner_error;
+    std::thread t([&] {
+      RunRequest r2 = req;
+      r2.out_dir = (dir / "inner").string();
+      RunHooks h2;
+      h2.on_start = [&](Loop&) { inner_loop = runtime::thread_cpus(); };
+      try {
+        run(r2, test_maker(), default_backends(), h2);
+      } catch (const std::exception& e) {
+        inner_error = e.what();
+      }
+      inner_after = runtime::thread_cpus();
+    });
+    t.join();
+    EXPECT_EQ(inner_error, "");
+    EXPECT_EQ(inner_loop, std::vector<int>{cpu});
+    EXPECT_EQ(inner_after, rest);
+  }
+  EXPECT_EQ(runtime::thread_cpus(), before);
+
+  // An unknown CPU is refused before anything moves.
+  req.cpu = CPU_SETSIZE + 5;
+  req.out_dir = (dir / "out2").string();
+  EXPECT_THROW(run(req, test_maker(), default_backends()), softankle::Error);
+  EXPECT_FALSE(fs::exists(dir / "out2" / "log.csv"));
+  fs::remove_all(dir);
+}
+
 TEST(Run, StopRequestedAtTheStartStillLeavesACompleteLog) {
   const fs::path dir = temp_dir("stop");
   RunRequest req;
@@ -418,6 +527,7 @@ TEST(RunCommand, BadInputExitsWithTwo) {
       {"run", kShippedOpenLoop, "--out", out, "--backend", "serial"},
       {"run", kShippedOpenLoop, "--out", out, "--controller", "pid", "--fast"},
       {"run", kShippedOpenLoop, "--out", out, "--rate", "5"},
+      {"run", kShippedOpenLoop, "--out", out, "--cpu", "4095"},
   };
   for (const auto& args : cases) {
     Child c = spawn_cli(args, dir);

@@ -29,6 +29,9 @@ struct ConsoleOptions {
   double abandon_s = 60.0;               ///< paused because the page was lost for this long: stop [s]
   double comm_timeout_ms = 0.0;          ///< the I/O link's watchdog (experiment::RunRequest)
   bool realtime_setup = true;            ///< mlockall + SCHED_FIFO for the loop's thread
+  /// A CPU for the loop's thread alone (experiment::RunRequest::cpu): the console's own threads (web server,
+  /// stream) are kept off it from the start; -1: wherever the kernel puts them.
+  int cpu = -1;
   std::size_t max_body_bytes = 16 * 1024;  ///< larger requests are refused (413)
   int max_streams = 4;                   ///< live streams at once (more: 503)
   /// The access token of a non-loopback listener ("" = a random one). Never logged; ignored on loopback.

@@ -49,6 +49,9 @@ struct RunRequest {
   double duration_s = -1.0;       ///< < 0: the scenario's duration [s]
   bool realtime_setup = true;     ///< ask for mlockall + SCHED_FIFO (real-time mode only)
   int rt_priority = 80;           ///< SCHED_FIFO priority asked for
+  /// Real time: the loop's thread alone on this CPU, the run's other threads kept off it (runtime::CpuReservation;
+  /// -1: wherever the kernel puts them). Checked by runtime::check_loop_cpu().
+  int cpu = -1;
   std::size_t ring_capacity = 8192;   ///< log ring, records
   std::size_t fault_history = 2000;   ///< cycles in a fault report
   double status_interval_s = 0.2;     ///< status callback period [s]

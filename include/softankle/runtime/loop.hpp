@@ -142,6 +142,10 @@ struct LoopStats {
   double max_latency_s = 0.0;          ///< wake-up after the deadline [s]
   double max_work_s = 0.0;             ///< read..record of one cycle [s] (real clock only)
   double total_work_s = 0.0;           ///< read..record summed over the cycles [s] (real clock only)
+  /// Median and 99th percentile of one cycle's read..record, to 0.05 µs, set when run() returns (real clock only):
+  /// unlike the mean, the median is not moved by the few cycles the machine stalls [s].
+  double median_work_s = 0.0;
+  double p99_work_s = 0.0;
   double max_abs_error_rad = 0.0;      ///< max |q - q_d| over both axes while active [rad]
   double stop_started_s = -1.0;        ///< loop time of the protective stop (-1: none) [s]
   double vented_at_s = -1.0;           ///< loop time the stop (or fault) vented the valves [s]
@@ -181,18 +185,44 @@ struct LiveStatus {
   std::atomic<double> path_t_s{0.0};       ///< the trajectory's own time (loop time less the time paused) [s]
 };
 
-/// Result of asking for memory locking and a real-time priority.
+/// Result of asking for memory locking, a real-time priority and a CPU of the loop's own.
 struct RealtimeSetup {
   bool memory_locked = false;
   bool fifo = false;       ///< SCHED_FIFO granted
   int priority = 0;
+  int cpu = -1;            ///< the CPU the calling thread was pinned to (-1: not asked, or refused)
   std::string message;     ///< one line: what was granted, or what was refused and how to permit it
 };
-/// mlockall(MCL_CURRENT | MCL_FUTURE) and SCHED_FIFO at `priority` for the calling thread (each when asked),
-/// plus a pre-faulted stack. Never fails: what is refused is said in the message.
-RealtimeSetup enable_realtime(bool lock_memory, int priority);
+/// mlockall(MCL_CURRENT | MCL_FUTURE) and SCHED_FIFO at `priority` for the calling thread (each when asked), the
+/// thread pinned to `cpu` (>= 0; see keep_off_cpu()), plus a pre-faulted stack. Never fails: what is refused is said
+/// in the message.
+RealtimeSetup enable_realtime(bool lock_memory, int priority, int cpu = -1);
 /// Puts the calling thread back to SCHED_OTHER (after a real-time run).
 void restore_normal_scheduling() noexcept;
+
+/// The CPUs the calling thread may run on (its affinity mask), ascending.
+std::vector<int> thread_cpus();
+/// Sets the calling thread's affinity mask; false (errno set) when the kernel refuses it.
+bool set_thread_cpus(const std::vector<int>& cpus) noexcept;
+/// Checks a loop CPU (`--cpu`): -1 (none) or one of thread_cpus() that leaves at least one other for the rest of
+/// the process. Throws softankle::Error naming `option`, the value and the CPUs accepted.
+void check_loop_cpu(int cpu, const std::string& option = "--cpu");
+/// Gives the loop `cpu` to itself (docs/runtime.md, "A CPU for the loop"): the calling thread, and every thread it
+/// starts from now on, leaves that CPU; the loop's thread then takes it with enable_realtime(..., cpu), even when it
+/// was started under the reservation (check_loop_cpu() accepts the reserved CPU). When destroyed, on the thread that
+/// made it, restores that thread's mask as it was (also after enable_realtime pinned it). cpu < 0: does nothing.
+/// Throws softankle::Error for a CPU that check_loop_cpu() refuses.
+class CpuReservation {
+ public:
+  explicit CpuReservation(int cpu);
+  ~CpuReservation();
+  CpuReservation(const CpuReservation&) = delete;
+  CpuReservation& operator=(const CpuReservation&) = delete;
+
+ private:
+  std::vector<int> saved_;
+  bool owner_ = false;  ///< this one took the CPU from the process (not one around it)
+};
 
 class Loop {
  public:
@@ -302,6 +332,7 @@ class Loop {
   LiveStatus live_;
   DurationHistogram latency_;
   DurationHistogram jitter_;
+  DurationHistogram work_{5e-8, 2e-4};  // read..record of the cycles (real clock)
 
   std::atomic<bool> stop_request_{false};
   std::atomic<bool> estop_{false};

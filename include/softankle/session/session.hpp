@@ -46,6 +46,7 @@ struct SessionRequest {
   bool fast = false;                ///< simulated time, as fast as possible (sim backend only)
   double comm_timeout_ms = 0.0;     ///< the I/O link's watchdog (experiment::RunRequest)
   bool realtime_setup = true;       ///< mlockall + SCHED_FIFO when not fast
+  int cpu = -1;                     ///< real time: a CPU for the loop alone (experiment::RunRequest::cpu)
   ProtocolAdjust adjust;            ///< the therapist's changes to the protocol for this session
 };
 
