@@ -17,6 +17,7 @@
 #include "softankle/experiment/study.hpp"
 #include "softankle/experiment/robustness.hpp"
 #include "softankle/experiment/study_report.hpp"
+#include "validators.hpp"
 
 namespace softankle::apps {
 
@@ -47,6 +48,55 @@ experiment::StudyProgress study_progress(bool quiet) {
     }
     std::fflush(stderr);
   };
+}
+
+// `study collect DIR`: merge the shards, print what is there and missing, resubmit the missing when asked. Exit 0
+// when every task is in the table and none failed, 1 otherwise.
+int collect_and_report(const std::string& dir, bool resubmit, bool json) {
+  const auto out = experiment::collect_study(dir);
+  std::string resubmitted;
+  if (resubmit && !out.missing_array_tasks.empty()) {
+    experiment::SlurmOptions o;
+    const config::StudySpec spec = experiment::recorded_study(dir, &o);
+    o.only_array_tasks = out.missing_array_tasks;
+    resubmitted = experiment::submit_study_slurm(spec, o).job_id;
+  }
+  const auto list = [](const std::vector<std::size_t>& v) {
+    std::string s;
+    for (std::size_t i = 0; i < v.size(); ++i) {
+      if (i > 0) s.push_back(',');
+      s.append(std::to_string(v[i]));
+    }
+    return s;
+  };
+  if (json) {
+    std::puts(fmt::format("{{\"tasks\": {}, \"collected\": {}, \"missing\": [{}], \"failed\": [{}], "
+                          "\"stopped\": {}, \"resubmitted_job\": \"{}\", \"results\": \"{}\"}}",
+                          out.tasks, out.collected, list(out.missing), list(out.failed_tasks), out.stopped,
+                          resubmitted, out.results_csv)
+                  .c_str());
+  } else {
+    fmt::print("study: {} of {} tasks collected, {} missing, {} failed, {} stopped by the supervisor\n",
+               out.collected, out.tasks, out.missing.size(), out.failed, out.stopped);
+    if (!out.missing.empty()) fmt::print("  missing tasks: {} (array tasks {})\n", list(out.missing),
+                                         list(out.missing_array_tasks));
+    if (!out.failed_tasks.empty()) fmt::print("  failed tasks: {}\n", list(out.failed_tasks));
+    if (!resubmitted.empty()) fmt::print("  resubmitted the missing array tasks as job {}\n", resubmitted);
+    fmt::print("  results: {}\n", out.results_csv);
+  }
+  return out.missing.empty() && out.failed == 0 ? 0 : 1;
+}
+
+// --wait: until the study's tasks are all finished, or its job left the queue, or the timeout; says which.
+void wait_then_say(const std::string& dir, const experiment::WaitOptions& options, bool quiet) {
+  const auto w = experiment::wait_for_study(dir, options, study_progress(quiet));
+  if (w.complete() || quiet) return;
+  if (w.job_gone) {
+    fmt::print(stderr, "study: the job left the queue with {} of {} tasks finished\n", w.done, w.tasks);
+  } else if (w.timed_out) {
+    fmt::print(stderr, "study: gave up waiting after {:.0f} s with {} of {} tasks finished\n", w.waited_s, w.done,
+               w.tasks);
+  }
 }
 
 }  // namespace
@@ -81,6 +131,9 @@ void add_study_commands(CLI::App& app, Registry& reg) {
       ->check(CLI::Range(1u, 100000u));
   run->add_option("--tasks-per-job", slurm->tasks_per_job, "--slurm: study tasks per array task (default 16)")
       ->check(CLI::Range(std::size_t{1}, std::size_t{100000}));
+  auto run_wait = std::make_shared<bool>(false);
+  run->add_flag("--wait", *run_wait, "--slurm: then wait for the array's tasks and collect them (as `study collect "
+                                     "DIR --wait`)");
   run->add_flag("--quiet", *quiet, "no progress on stderr");
   run->add_flag("--json", *json, "print the outcome as one JSON object");
   reg.on(run, [=] {
@@ -91,6 +144,12 @@ void add_study_commands(CLI::App& app, Registry& reg) {
       slurm->out_dir = opt->out_dir;
       slurm->overwrite = opt->overwrite;
       const auto sub = experiment::submit_study_slurm(spec, *slurm);
+      if (*run_wait) {
+        fmt::print(stderr, "study {}: {} tasks as {} array tasks, job {}; waiting for them\n", spec.name,
+                   spec.task_count(), sub.array_tasks, sub.job_id);
+        wait_then_say(opt->out_dir, experiment::WaitOptions{}, *quiet);
+        return collect_and_report(opt->out_dir, false, *json);
+      }
       if (*json) {
         std::puts(fmt::format("{{\"job_id\": \"{}\", \"array_tasks\": {}, \"tasks\": {}, \"script\": \"{}\"}}",
                               sub.job_id, sub.array_tasks, spec.task_count(), sub.script)
@@ -103,6 +162,7 @@ void add_study_commands(CLI::App& app, Registry& reg) {
       }
       return 0;
     }
+    if (*run_wait) throw Error(Problem{"", "--wait", "", "--slurm (a local run waits for its tasks anyway)"});
     experiment::StudyOptions o = *opt;
     if (!range->empty()) {
       const std::size_t colon = range->find(':');
@@ -145,39 +205,21 @@ void add_study_commands(CLI::App& app, Registry& reg) {
   collect->add_option("dir", *dir, "the study's --out folder")->required();
   collect->add_flag("--resubmit-missing", *resubmit, "submit the array tasks of the missing tasks again");
   collect->add_flag("--json", *cjson, "print the outcome as one JSON object");
+  auto wait = std::make_shared<bool>(false);
+  auto wopt = std::make_shared<experiment::WaitOptions>();
+  auto cquiet = std::make_shared<bool>(false);
+  collect->add_flag("--wait", *wait, "first wait until every task is finished (counted in the shards every "
+                                     "--poll-s), or the study's job has left the queue");
+  collect->add_option("--poll-s", wopt->poll_s, "--wait: how often the shards are counted (default 0.25 s)")
+      ->check(kFiniteNumber)
+      ->check(CLI::Range(0.01, 60.0));
+  collect->add_option("--timeout-s", wopt->timeout_s, "--wait: give up after this long (default: never)")
+      ->check(kFiniteNumber)
+      ->check(CLI::Range(0.0, 1e7));
+  collect->add_flag("--quiet", *cquiet, "--wait: no progress on stderr");
   reg.on(collect, [=] {
-    const auto out = experiment::collect_study(*dir);
-    std::string resubmitted;
-    if (*resubmit && !out.missing_array_tasks.empty()) {
-      experiment::SlurmOptions o;
-      const config::StudySpec spec = experiment::recorded_study(*dir, &o);
-      o.only_array_tasks = out.missing_array_tasks;
-      resubmitted = experiment::submit_study_slurm(spec, o).job_id;
-    }
-    const auto list = [](const std::vector<std::size_t>& v) {
-      std::string s;
-      for (std::size_t i = 0; i < v.size(); ++i) {
-        if (i > 0) s.push_back(',');
-        s.append(std::to_string(v[i]));
-      }
-      return s;
-    };
-    if (*cjson) {
-      std::puts(fmt::format("{{\"tasks\": {}, \"collected\": {}, \"missing\": [{}], \"failed\": [{}], "
-                            "\"stopped\": {}, \"resubmitted_job\": \"{}\", \"results\": \"{}\"}}",
-                            out.tasks, out.collected, list(out.missing), list(out.failed_tasks), out.stopped,
-                            resubmitted, out.results_csv)
-                    .c_str());
-    } else {
-      fmt::print("study: {} of {} tasks collected, {} missing, {} failed, {} stopped by the supervisor\n",
-                 out.collected, out.tasks, out.missing.size(), out.failed, out.stopped);
-      if (!out.missing.empty()) fmt::print("  missing tasks: {} (array tasks {})\n", list(out.missing),
-                                           list(out.missing_array_tasks));
-      if (!out.failed_tasks.empty()) fmt::print("  failed tasks: {}\n", list(out.failed_tasks));
-      if (!resubmitted.empty()) fmt::print("  resubmitted the missing array tasks as job {}\n", resubmitted);
-      fmt::print("  results: {}\n", out.results_csv);
-    }
-    return out.missing.empty() && out.failed == 0 ? 0 : 1;
+    if (*wait) wait_then_say(*dir, *wopt, *cquiet);
+    return collect_and_report(*dir, *resubmit, *cjson);
   });
 
   auto* report = study->add_subcommand("report", "draw a study's metrics against its parameters and write a "

@@ -25,9 +25,11 @@ t0=$(date +%s.%N)
 t1=$(date +%s.%N)
 job=$("$softankle" study run "$study" --out "$work/slurm" --slurm --tasks-per-job 8 --max-parallel 2 2>/dev/null)
 echo "slurm-test: submitted job $job"
-slurm_wait_job "$job"
-"$softankle" study collect "$work/slurm" || { cat "$work"/slurm/slurm/*.out >&2 || true; fail "collect found missing or failed tasks"; }
+# collect --wait: until every task is in a shard (counted there, not asked of the scheduler), then the table.
+"$softankle" study collect "$work/slurm" --wait --timeout-s 300 --quiet ||
+  { cat "$work"/slurm/slurm/*.out >&2 || true; fail "collect --wait found missing or failed tasks"; }
 t2=$(date +%s.%N)
+slurm_wait_job "$job"  # the array tasks' processes gone too, before the shards are touched below
 cmp "$work/local/results.csv" "$work/slurm/results.csv" || fail "the job array's table differs from the local run's"
 rows=$(($(wc -l < "$work/local/results.csv") - 1))
 echo "slurm-test: the job array's table equals the local run's ($rows tasks): local $(awk "BEGIN {print $t1 - $t0}") s, Slurm $(awk "BEGIN {print $t2 - $t1}") s from submit to collect"
@@ -38,6 +40,13 @@ rm -rf "$work/slurm/shards/3"
 sqlite3 "$work/slurm/study.db" "DELETE FROM task WHERE task % 8 = 3"
 if "$softankle" study collect "$work/slurm" > "$work/collect.txt"; then fail "collect did not notice the lost array task"; fi
 grep -q "missing tasks: 3,11,19,27,35,43,51,59 (array tasks 3)" "$work/collect.txt" || { cat "$work/collect.txt" >&2; fail "collect did not name the lost tasks"; }
+# collect --wait does not wait for tasks whose job has left the queue: at once, it names them and exits 1.
+w0=$SECONDS
+if "$softankle" study collect "$work/slurm" --wait --timeout-s 120 --quiet > "$work/collect.txt"; then
+  fail "collect --wait did not notice the lost array task"
+fi
+grep -q "missing tasks: 3,11,19,27,35,43,51,59" "$work/collect.txt" || { cat "$work/collect.txt" >&2; fail "collect --wait did not name the lost tasks"; }
+[ $((SECONDS - w0)) -lt 60 ] || fail "collect --wait waited for a job that had left the queue"
 # (collect exits 1 here: it found the tasks missing before it resubmitted them)
 out=$("$softankle" study collect "$work/slurm" --resubmit-missing --json || true)
 again=$(echo "$out" | sed -n 's/.*"resubmitted_job": "\([0-9]*\)".*/\1/p')

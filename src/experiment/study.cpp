@@ -16,6 +16,7 @@
 #include <nlohmann/json.hpp>
 #include <numeric>
 #include <set>
+#include <thread>
 
 #include "softankle/config/loader.hpp"
 #include "softankle/core/error.hpp"
@@ -510,7 +511,95 @@ SlurmSubmission submit_study_slurm(const config::StudySpec& spec, const SlurmOpt
   s.script = path;
   s.array_tasks = count;
   set_meta(*db, "submissions", std::to_string(number));
+  set_meta(*db, "slurm_job", out);  // the job wait_for_study() watches
   return s;
+}
+
+namespace {
+// The finished tasks of a study's database (DIR/study.db or a shard): their numbers set in `seen`. A database being
+// written (WAL) is read as of its last commit; one that cannot be read now counts nothing this time.
+void mark_finished(const fs::path& file, std::vector<char>* seen) {
+  try {
+    SQLite::Database db(file.string(), SQLite::OPEN_READONLY);
+    db.setBusyTimeout(1000);
+    SQLite::Statement q(db, "SELECT task FROM task");
+    while (q.executeStep()) {
+      const auto i = q.getColumn(0).getInt64();
+      if (i >= 0 && static_cast<std::size_t>(i) < seen->size()) (*seen)[static_cast<std::size_t>(i)] = 1;
+    }
+  } catch (const SQLite::Exception&) {
+  }
+}
+
+// Is the job still in the queue? 1 yes, 0 no (an empty answer, or a job the controller no longer knows), -1 the
+// queue could not be asked.
+int job_in_queue(const std::string& squeue, const std::string& job_id) {
+  if (job_id.empty()) return -1;
+  const std::string id = job_id.substr(0, job_id.find(';'));  // --parsable: "ID" or "ID;CLUSTER"
+  const std::string cmd = shell_quote(squeue) + " -h -o %i -j " + shell_quote(id) + " 2>&1";
+  FILE* p = ::popen(cmd.c_str(), "r");
+  if (p == nullptr) return -1;
+  std::string text;
+  char buf[256];
+  while (std::fgets(buf, sizeof buf, p) != nullptr) text += buf;
+  const int st = ::pclose(p);
+  const bool ok = st != -1 && WIFEXITED(st) && WEXITSTATUS(st) == 0;
+  if (text.find("Invalid job id") != std::string::npos) return 0;
+  if (!ok) return -1;
+  return text.find_first_not_of(" \t\r\n") == std::string::npos ? 0 : 1;
+}
+}  // namespace
+
+WaitOutcome wait_for_study(const std::string& dir, const WaitOptions& options, const StudyProgress& progress) {
+  if (!(options.poll_s >= 0.01 && options.poll_s <= 60.0)) {
+    throw Error(Problem{"", "--poll-s", fmt::format("{}", options.poll_s), "0.01 to 60 s"});
+  }
+  if (!(options.timeout_s >= 0.0 && std::isfinite(options.timeout_s))) {
+    throw Error(Problem{"", "--timeout-s", fmt::format("{}", options.timeout_s), "a finite number of seconds >= 0"});
+  }
+  const config::StudySpec spec = recorded_study(dir, nullptr);
+  std::string job;
+  {
+    SQLite::Database db((fs::path(dir) / "study.db").string(), SQLite::OPEN_READONLY);
+    job = meta_value(db, "slurm_job");
+  }
+  WaitOutcome out;
+  out.tasks = spec.task_count();
+  const auto start = std::chrono::steady_clock::now();
+  const auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
+  double next_queue_check = 0.0;  // at once, then every queue_check_s
+  std::size_t reported = static_cast<std::size_t>(-1);
+  const fs::path shards = fs::path(dir) / "shards";
+  for (;;) {
+    std::vector<char> seen(out.tasks, 0);
+    mark_finished(fs::path(dir) / "study.db", &seen);
+    std::error_code ec;
+    if (fs::is_directory(shards, ec)) {
+      for (const auto& e : fs::directory_iterator(shards, ec)) {
+        if (fs::is_regular_file(e.path() / "study.db", ec)) mark_finished(e.path() / "study.db", &seen);
+      }
+    }
+    out.done = static_cast<std::size_t>(std::count(seen.begin(), seen.end(), 1));
+    out.waited_s = elapsed();
+    if (progress && out.done != reported) {
+      progress(out.done, out.tasks, 0);
+      reported = out.done;
+    }
+    if (out.complete()) return out;
+    if (out.job_gone) return out;  // counted once more after the job left: what it wrote is all there is
+    if (options.timeout_s > 0.0 && out.waited_s >= options.timeout_s) {
+      out.timed_out = true;
+      return out;
+    }
+    if (out.waited_s >= next_queue_check) {
+      next_queue_check = out.waited_s + options.queue_check_s;
+      if (job_in_queue(options.squeue, job) == 0) {
+        out.job_gone = true;
+        continue;  // count once more
+      }
+    }
+    std::this_thread::sleep_for(std::chrono::duration<double>(options.poll_s));
+  }
 }
 
 config::StudySpec recorded_study(const std::string& dir, SlurmOptions* submitted) {

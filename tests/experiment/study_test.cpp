@@ -311,5 +311,65 @@ TEST(Study, AStrideRunsEveryNthTaskOfTheRange) {
   EXPECT_EQ(first, (std::vector<std::string>{"1", "4", "7"}));
 }
 
+// A stand-in for one of Slurm's commands (the real ones: scripts/slurm-test.sh): a script that prints `out`.
+std::string fake_command(const fs::path& path, const std::string& out) {
+  write(path, "#!/bin/sh\nprintf '" + out + "'\n");
+  fs::permissions(path, fs::perms::owner_all);
+  return path.string();
+}
+
+// study collect --wait: the finished tasks are counted in the shards; the wait ends when all are there, when the
+// study's job has left the queue, or at the timeout.
+TEST(Study, AWaitCountsTheShardsAndEndsWhenAllAreThereOrTheJobHasLeftTheQueue) {
+  TempDir d;
+  const auto spec = config::load_study(write(d.path / "small.yaml", kSmall));
+  const std::string dir = (d.path / "out").string();
+  SlurmOptions so;
+  so.out_dir = dir;
+  so.tasks_per_job = 4;  // two array tasks: 0, 2, 4, 6 and 1, 3, 5, 7
+  so.sbatch = fake_command(d.path / "sbatch", "4242");
+  EXPECT_EQ(submit_study_slurm(spec, so).job_id, "4242");
+  StudyOptions shard;
+  shard.range = std::make_pair(std::size_t{0}, std::size_t{8});
+  shard.stride = 2;
+  shard.out_dir = dir + "/shards/0";
+  run_study(spec, shard);
+
+  WaitOptions w;
+  w.poll_s = 0.05;
+  w.timeout_s = 0.4;
+  w.squeue = fake_command(d.path / "squeue-running", "4242");
+  std::vector<std::size_t> heard;
+  WaitOutcome r = wait_for_study(dir, w, [&](std::size_t done, std::size_t total, std::size_t) {
+    heard.push_back(done);
+    EXPECT_EQ(total, 8u);
+  });
+  EXPECT_TRUE(r.timed_out);
+  EXPECT_FALSE(r.job_gone);
+  EXPECT_EQ(r.done, 4u);
+  EXPECT_FALSE(r.complete());
+  EXPECT_EQ(heard, std::vector<std::size_t>{4}) << "progress only when the count changes";
+
+  w.squeue = fake_command(d.path / "squeue-gone", "");  // no such job in the queue any more
+  w.timeout_s = 30.0;
+  r = wait_for_study(dir, w);
+  EXPECT_TRUE(r.job_gone);
+  EXPECT_EQ(r.done, 4u);
+  EXPECT_LT(r.waited_s, 5.0) << "asked at once, not after queue_check_s";
+
+  shard.range = std::make_pair(std::size_t{1}, std::size_t{8});
+  shard.out_dir = dir + "/shards/1";
+  run_study(spec, shard);
+  w.squeue = (d.path / "squeue-running").string();
+  r = wait_for_study(dir, w);
+  EXPECT_TRUE(r.complete());
+  EXPECT_FALSE(r.timed_out);
+  EXPECT_EQ(collect_study(dir).collected, 8u);
+
+  w.poll_s = 0.0;
+  EXPECT_THROW(wait_for_study(dir, w), Error);
+  EXPECT_THROW(wait_for_study((d.path / "nothing").string()), Error);
+}
+
 }  // namespace
 }  // namespace softankle::experiment

@@ -162,6 +162,31 @@ struct CollectOutcome {
 /// DIR/study.db, which must be unchanged. Throws softankle::Error for a folder that holds no study or a changed file.
 CollectOutcome collect_study(const std::string& dir);
 
+/// How wait_for_study() waits.
+struct WaitOptions {
+  double poll_s = 0.25;         ///< how often the shards' finished tasks are counted (0.01 to 60) [s]
+  double timeout_s = 0.0;       ///< give up after this long; 0 = never [s]
+  double queue_check_s = 10.0;  ///< how often the queue is asked whether the last submitted job is still in it [s]
+  std::string squeue = "squeue";
+};
+
+struct WaitOutcome {
+  std::size_t tasks = 0;   ///< in the study
+  std::size_t done = 0;    ///< finished (in DIR/study.db or a shard) when the wait ended
+  bool job_gone = false;   ///< the last submitted job left the queue with tasks still missing
+  bool timed_out = false;
+  double waited_s = 0.0;
+  bool complete() const noexcept { return done == tasks; }
+};
+
+/// Waits until every task of the study in DIR is finished, in DIR/study.db or a shard (each array task writes its
+/// tasks into its shard as they finish), counting them every poll_s: reading the shards costs the array tasks next to
+/// nothing, unlike asking the scheduler. Ends early when the study's last submitted job (recorded by
+/// submit_study_slurm()) is no longer in `squeue` while tasks are still missing (a killed or failed array task), or
+/// after timeout_s. `progress` (may be empty) hears (done, total, 0) whenever the count changes. Then
+/// collect_study(). Throws softankle::Error for a folder that holds no study, or a poll_s out of its range.
+WaitOutcome wait_for_study(const std::string& dir, const WaitOptions& options = {}, const StudyProgress& progress = {});
+
 /// The study of DIR/study.db (its file, checked unchanged) and the Slurm options it was submitted with.
 config::StudySpec recorded_study(const std::string& dir, SlurmOptions* submitted = nullptr);
 
