@@ -218,7 +218,12 @@ void Supervisor::evaluate_measurement(const Measurements& m, detail::RuleSink& s
   // Forward kinematics of the displacement transducers, warm-started from the last solution.
   model::FkOptions opt;
   opt.max_residual_m = cfg_.fk_residual_limit_m;
-  opt.tolerance_m = 1e-8;  // 10 nm of wire, 1e-7 rad: far below the rules' limits (a degree and more)
+  // Stop after a step that moved the wires by less than 0.1 mm. The transducers' noise (0.02 mm) moves the answer by
+  // about that much from one cycle to the next, so a tighter tolerance (it was 10 nm) costs a second iteration in
+  // every cycle; with this one, 99.5 % of the cycles of the paper's sine take one. The step left undone is of order
+  // the last step squared: 2.6e-7 rad at most over 20 s of noisy motion, far below the rules' limits (a degree and
+  // more; Supervisor.TheTransducersPoseIsWithinItsTolerance).
+  opt.tolerance_m = 1e-4;
   opt.initial_guess = fk_ok_ ? fk_q_ : m.angles_rad;
   const model::FkResult fk = model::forward_kinematics(rp.geometry, home_lengths_, m.actuator_m, opt);
   fk_ok_ = fk.converged;

@@ -7,6 +7,7 @@
 #include <atomic>
 #include <set>
 #include <chrono>
+#include <cstdio>
 #include <filesystem>
 #include <thread>
 
@@ -349,19 +350,40 @@ TEST(Console, ALostPagePausesTheSessionAnotherResumesItAndTheEstopAbortsIt) {
   EXPECT_EQ(sessions[0].rule, "estop");
 }
 
+// A session that the machine itself stalled before the test saw what it waits for: the supervisor stopped it, as it
+// must (a real-time loop without a real-time priority, on a 2-core machine that ctest -j2 keeps busy: CI saw a
+// comm-watchdog of 21 stale frames against the widest limit, 20).
+bool stalled_by_the_machine(const json& last) {
+  if (last.is_null() || last.value("status", "") != "aborted") return false;
+  const std::string rule = last.value("rule", "");
+  return rule == "comm-watchdog" || rule == "loop-overrun";
+}
+
 TEST(Console, ASessionWhosePageNeverComesBackIsStopped) {
-  Served s("127.0.0.1:0", 0.3, 1.0);
-  auto c = s.client();
-  ASSERT_EQ(post(c, "/api/patients", patient("P001"))->status, 201);
-  auto r = post(c, "/api/session/start", json{{"client", "page-1"}, {"patient", "P001"}, {"protocol", "passive-rom"}});
-  ASSERT_EQ(r->status, 200) << r->body;
-  // No heartbeat ever: paused once the loop runs, then stopped a second later.
-  ASSERT_TRUE(wait_for(c, 10, [](const json& j) { return j["robot_state"] == "paused"; })) << status(c).dump();
-  ASSERT_TRUE(wait_for(c, 15, [](const json& j) { return j["session"].is_null() && !j["last"].is_null(); }))
-      << status(c).dump();
-  const json last = status(c)["last"];
-  EXPECT_EQ(last["status"], "stopped") << last.dump();
-  EXPECT_NE(last["detail"].get<std::string>().find("no page came back"), std::string::npos) << last.dump();
+  constexpr int kStallAttempts = 3;  // runs in all, when the machine stalls one
+  for (int attempt = 1; attempt <= kStallAttempts; ++attempt) {
+    Served s("127.0.0.1:0", 0.3, 1.0);
+    auto c = s.client();
+    ASSERT_EQ(post(c, "/api/patients", patient("P001"))->status, 201);
+    auto r = post(c, "/api/session/start", json{{"client", "page-1"}, {"patient", "P001"}, {"protocol", "passive-rom"}});
+    ASSERT_EQ(r->status, 200) << r->body;
+    // No heartbeat ever: paused once the loop runs, then stopped a second later.
+    const bool paused = wait_for(c, 10, [](const json& j) {
+      return j["robot_state"] == "paused" || (j["session"].is_null() && !j["last"].is_null());
+    });
+    ASSERT_TRUE(paused) << status(c).dump();
+    if (attempt < kStallAttempts && status(c)["session"].is_null() && stalled_by_the_machine(status(c)["last"])) {
+      std::fprintf(stderr, "the machine stalled the session (%s): once more\n", status(c)["last"].dump().c_str());
+      continue;
+    }
+    ASSERT_TRUE(wait_for(c, 15, [](const json& j) { return j["session"].is_null() && !j["last"].is_null(); }))
+        << status(c).dump();
+    const json last = status(c)["last"];
+    EXPECT_EQ(last["paused_reason"], "page-lost") << last.dump();
+    EXPECT_EQ(last["status"], "stopped") << last.dump();
+    EXPECT_NE(last["detail"].get<std::string>().find("no page came back"), std::string::npos) << last.dump();
+    return;
+  }
 }
 
 }  // namespace

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <functional>
 #include <string>
@@ -229,6 +230,27 @@ TEST(Supervisor, SixtySecondsOfTheSimulatedRobotWithASubjectRaiseNothing) {
       EXPECT_LT(ratio, 0.5) << to_string(code);
     }
   }
+}
+
+// The pose the supervisor computes from the displacement transducers each cycle (warm-started, stopped after a step
+// below its 0.1-mm tolerance: one Gauss-Newton step in 99.5 % of the cycles of a sine run) against the same noisy
+// measurements solved to 1e-12 m: within 1e-6 rad over 20 s of the bench's motion (10 deg sines on both axes).
+TEST(Supervisor, TheTransducersPoseIsWithinItsTolerance) {
+  Bench b;
+  double worst = 0.0;
+  for (int k = 0; k < 20000; ++k) {
+    b.step();
+    ASSERT_EQ(b.rep.state, SafetyState::kOk) << b.rep.rule;
+    ASSERT_TRUE(b.sup.transducer_pose_ok()) << k;
+    model::FkOptions o;
+    o.tolerance_m = 1e-12;
+    o.max_iterations = 50;
+    o.initial_guess = b.meas.angles_rad;
+    const model::FkResult exact = model::forward_kinematics(b.cfg.robot.geometry, b.meas.actuator_m, o);
+    ASSERT_TRUE(exact.converged) << k;
+    worst = std::max(worst, (b.sup.transducer_pose() - exact.q).cwiseAbs().maxCoeff());
+  }
+  EXPECT_LT(worst, 1e-6);  // 2.6e-7 rad measured (0.000015 deg)
 }
 
 // ---- every rule trips on its fault --------------------------------------------------------------------------------

@@ -219,6 +219,10 @@ class Supervisor {
   /// The latched fault with what tripped it, e.g. "angle-limit theta=-0.2275 limit=-0.2094" (SI units); "" in kOk.
   /// Lives as long as the supervisor; changes only when a fault latches or is acknowledged.
   const char* fault_text() const noexcept { return text_; }
+  /// The platform's pose from the displacement transducers (the rules' forward kinematics, warm-started from the
+  /// last cycle's), and whether it converged in the last cycle that had a fresh, finite sample [rad].
+  const Vec2& transducer_pose() const noexcept { return fk_q_; }
+  bool transducer_pose_ok() const noexcept { return fk_ok_; }
   const SupervisorConfig& config() const noexcept { return cfg_; }
   /// The last report check() produced.
   const SupervisorReport& last_report() const noexcept { return report_; }
