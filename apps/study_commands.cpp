@@ -162,7 +162,9 @@ void add_study_commands(CLI::App& app, Registry& reg) {
       }
       return 0;
     }
-    if (*run_wait) throw Error(Problem{"", "--wait", "", "--slurm (a local run waits for its tasks anyway)"});
+    if (*run_wait) {
+      throw Error(Problem{"", "--wait", "", "--slurm (a local run waits for its tasks anyway)", 0, "only with --slurm"});
+    }
     experiment::StudyOptions o = *opt;
     if (!range->empty()) {
       const std::size_t colon = range->find(':');
