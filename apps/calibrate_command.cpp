@@ -2,7 +2,6 @@
 #include <fmt/format.h>
 
 #include <algorithm>
-#include <charconv>
 #include <cstdio>
 #include <memory>
 #include <string>
@@ -30,7 +29,7 @@ void add_calibrate_commands(CLI::App& app, Registry& reg) {
   auto ranges = std::make_shared<std::string>();
   auto part = std::make_shared<std::string>();
   auto slurm = std::make_shared<bool>(false);
-  auto so = std::make_shared<experiment::CalibrationSlurm>();
+  auto so = std::make_shared<experiment::SlurmParts>();
   sub->add_option("--target", o->target, "what to calibrate against: paper-bs-smc (the default, the only one)")
       ->check(CLI::IsMember({"paper-bs-smc"}));
   sub->add_option("--out", o->out_dir, "output folder: report.md, calibration.json, sample.json (new or empty, or "
@@ -61,7 +60,7 @@ void add_calibrate_commands(CLI::App& app, Registry& reg) {
                                                       "no limit)")
       ->check(kFiniteNumber)
       ->check(CLI::Range(0u, 100000u));
-  sub->add_option("--robots-per-job", so->robots_per_job, "with --slurm: robots per array task (default 16)")
+  sub->add_option("--robots-per-job", so->per_job, "with --slurm: robots per array task (default 16)")
       ->check(kFiniteNumber)
       ->check(CLI::Range(std::size_t{1}, std::size_t{100000}));
   sub->add_option("--part", *part, "I/C: run only the robots k with k % C == I into DIR/shards/ (what an array task "
@@ -76,18 +75,7 @@ void add_calibrate_commands(CLI::App& app, Registry& reg) {
       opt.parameters = config::load_uncertainty(*ranges);
       opt.ranges_file = *ranges;
     }
-    if (!part->empty()) {
-      const auto slash = part->find('/');
-      std::size_t i = 0, c = 0;
-      const char* b = part->data();
-      const char* e = b + part->size();
-      const bool ok = slash != std::string::npos &&
-                      std::from_chars(b, b + slash, i).ptr == b + slash &&
-                      std::from_chars(b + slash + 1, e, c).ptr == e && c > 0;
-      if (!ok) throw Error(Problem{"", "--part", *part, "I/C, two whole numbers (I < C)"});
-      opt.part = i;
-      opt.parts = c;
-    }
+    if (!part->empty()) parse_part(*part, &opt.part, &opt.parts);
     if (*slurm) {
       const auto sub_res = experiment::submit_calibration_slurm(opt, *so);
       if (*json) {

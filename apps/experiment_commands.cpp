@@ -92,6 +92,9 @@ struct ReproduceArgs {
   bool no_figures = false;
   bool no_logs = false;
   std::string uncertainty;  ///< --uncertainty's value ("" with the flag alone: the shipped calibration)
+  std::string part;         ///< --part I/C
+  bool slurm = false;
+  experiment::SlurmParts slurm_options;
 };
 
 void print_headline(const experiment::ReproduceResult& r) {
@@ -135,8 +138,26 @@ int cmd_reproduce(ReproduceArgs a) {
   if (a.frequency_hz > 0.0) o.overrides.frequency_hz = a.frequency_hz;
   o.figures = !a.no_figures;
   o.write_logs = !a.no_logs;
+  if (!a.part.empty()) parse_part(a.part, &o.uncertainty_part, &o.uncertainty_parts);
   experiment::validate(o);
+  if (a.slurm) {
+    const auto sub = experiment::submit_uncertainty_slurm(o, a.slurm_options);
+    fmt::print("{}\n", sub.job_id);
+    if (!a.quiet) {
+      std::fprintf(stderr, "reproduce: job %s, %zu array tasks (%s); when it has run, the same command without "
+                           "--slurm collects the runs over the sample and writes the reproduction\n",
+                   sub.job_id.c_str(), sub.array_tasks, sub.script.c_str());
+    }
+    return 0;
+  }
   const auto res = experiment::reproduce(o, config::default_controller_maker(), progress_printer(a.quiet, "reproduce"));
+  if (res.uncertainty && res.uncertainty->part_only) {
+    if (!a.quiet) {
+      fmt::print("reproduce --uncertainty part {}/{}: {} tasks run, {} were already in its shard\n", o.uncertainty_part,
+                 o.uncertainty_parts, res.uncertainty->ran, res.uncertainty->resumed);
+    }
+    return 0;
+  }
   fmt::print("reproduce: {} runs of {} in {:.1f} s ({:.1f} s runs, {:.1f} s figures)\n", res.runs.size(),
              join(o.controllers, ", "),
              res.total_wall_s, res.runs_wall_s, res.figures_wall_s);
@@ -145,6 +166,11 @@ int cmd_reproduce(ReproduceArgs a) {
     const auto& u = *res.uncertainty;
     fmt::print("  over the calibrated sample ({} robots x {} seed{}, {:.0f} s):\n", u.sets, u.seeds,
                u.seeds == 1 ? "" : "s", u.wall_s);
+    if (u.resumed > 0) {
+      fmt::print("  resumed: {} of the {} tasks over the sample were finished before (an interrupted run, or the array "
+                 "tasks of --slurm)\n",
+                 u.resumed, u.resumed + u.ran);
+    }
     for (const auto& c : u.controllers) {
       std::string line = fmt::format("  {:8}", experiment::display_name(c.controller));
       for (const auto& [key, iv] : c.table7) {
@@ -266,6 +292,21 @@ void add_experiment_commands(CLI::App& app, Registry& reg) {
                     "seeds per robot of the sample (default 1: each robot of the sample has its own seed)")
         ->check(kFiniteNumber)
         ->check(CLI::Range(1, 100));
+    sub->add_flag("--slurm", a->slurm, "with --uncertainty: submit the runs over the sample to Slurm as a job array and "
+                                       "print its job id; the same command without --slurm then collects them and "
+                                       "writes the reproduction (docs/calibration.md)");
+    sub->add_option("--partition", a->slurm_options.partition, "with --slurm: the partition (default: the cluster's)");
+    sub->add_option("--max-parallel", a->slurm_options.max_parallel,
+                    "with --slurm: array tasks at once (the %N throttle; default no limit)")
+        ->check(kFiniteNumber)
+        ->check(CLI::Range(0u, 100000u));
+    sub->add_option("--tasks-per-job", a->slurm_options.per_job,
+                    "with --slurm: runs over the sample (a robot and a seed: every experiment and controller) per "
+                    "array task (default 16)")
+        ->check(kFiniteNumber)
+        ->check(CLI::Range(std::size_t{1}, std::size_t{100000}));
+    sub->add_option("--part", a->part, "I/C, with --uncertainty: only the runs over the sample k with k % C == I, into "
+                                       "OUT/shards/, and nothing else (what an array task of --slurm runs)");
     reg.on(sub, [a, unc] {
       if (unc->count() > 0) {
         a->options.uncertainty_dir = a->uncertainty.empty() ? experiment::shipped_calibration_dir() : a->uncertainty;

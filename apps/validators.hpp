@@ -4,10 +4,13 @@
 // pass one-sided ones. This validator refuses them with the option's name and the value as given (exit code 2);
 // text that is no number at all is left to CLI11's own conversion error.
 #include <CLI/CLI.hpp>
+#include <charconv>
 #include <cmath>
 #include <cstdlib>
 #include <limits>
 #include <string>
+
+#include "softankle/core/error.hpp"
 
 namespace softankle::apps {
 
@@ -35,5 +38,16 @@ inline std::string list_item_check(std::string& text) {
   return text.empty() ? "an empty item; give a comma-separated list" : std::string();
 }
 inline const CLI::Validator kListItem{list_item_check, "", "list item"};
+
+/// --part I/C (what a Slurm array task of calibrate or reproduce --uncertainty runs): the two numbers, or an Error
+/// naming the option. I < C is the command's own check.
+inline void parse_part(const std::string& text, std::size_t* part, std::size_t* parts) {
+  const auto slash = text.find('/');
+  const char* b = text.data();
+  const char* e = b + text.size();
+  const bool ok = slash != std::string::npos && std::from_chars(b, b + slash, *part).ptr == b + slash &&
+                  std::from_chars(b + slash + 1, e, *parts).ptr == e && *parts > 0;
+  if (!ok) throw Error(Problem{"", "--part", text, "I/C, two whole numbers (I < C)"});
+}
 
 }  // namespace softankle::apps

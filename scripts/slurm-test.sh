@@ -4,7 +4,8 @@
 # array, and checks that `study collect` gives the local results.csv byte for byte; then loses one array task's shard,
 # checks that collect names its tasks, resubmits them with --resubmit-missing and checks the table again; then runs a
 # small `softankle calibrate` locally and with --slurm, and checks that collecting it gives the local sample and
-# calibration.json (docs/calibration.md). Stops every
+# calibration.json; then `reproduce --uncertainty` over that sample, locally and with --slurm, and checks that
+# collecting it gives the local summary.json (docs/calibration.md). Stops every
 # daemon it started, whatever happens (scripts/slurm-lib.sh). Fails (never skips) when Slurm cannot be started, saying
 # why.
 #   bash scripts/slurm-test.sh build/ci/softankle tests/studies/slurm-64.yaml /tmp/softankle-slurm
@@ -81,3 +82,21 @@ for d in (a, b):
 sys.exit(0 if a == b else 1)
 PY
 echo "slurm-test: the calibration's job array gave the local run's sample and calibration.json"
+
+# The reproduction over that sample as a job array (docs/calibration.md): its 5 robots x 2 seeds on short runs, 3 per
+# array task; the same reproduce without --slurm collects them, runs none of its own, and writes the local summary.
+unc=(reproduce --uncertainty "$work/cal-local" --uncertainty-seeds 2 --periods 1 --experiments step,sine-no-subject
+     --subjects none --no-figures --no-logs --quiet)
+"$softankle" "${unc[@]}" --out "$work/unc-local" >/dev/null || fail "the local reproduction over the sample failed"
+job=$("$softankle" "${unc[@]}" --out "$work/unc-slurm" --slurm --tasks-per-job 3 --max-parallel 2) ||
+  fail "reproduce --uncertainty --slurm failed"
+echo "slurm-test: submitted the reproduction over the sample as job $job"
+slurm_wait_job "$job"
+ls "$work"/unc-slurm/shards/uncertainty-*.jsonl >/dev/null 2>&1 ||
+  { cat "$work"/unc-slurm/slurm/*.out >&2 || true; fail "the reproduction's array tasks wrote no shard"; }
+collected=$("$softankle" "${unc[@]}" --out "$work/unc-slurm") || fail "collecting the reproduction over the sample failed"
+echo "$collected" | grep -q "resumed: 10 of the 10 tasks" ||
+  { echo "$collected" >&2; fail "collect ran tasks over the sample that the array should have run"; }
+cmp "$work/unc-local/summary.json" "$work/unc-slurm/summary.json" ||
+  fail "the job array's reproduction over the sample differs from the local one"
+echo "slurm-test: the reproduction's job array gave the local run's summary.json"

@@ -102,11 +102,13 @@ endif()
 
 # Studies on a real Slurm (scripts/slurm-test.sh, docs/studies.md): a one-node cluster started for the test from
 # Debian's slurm-wlm and munge, a 64-task study as a job array against the same study run locally, byte for byte, a
-# lost array task resubmitted, and a small calibration as a job array against the same calibration run locally. It fails, never skips, when Slurm cannot be started. Not in the sanitizer passes (the
+# lost array task resubmitted, a small calibration as a job array against the same calibration run locally, and the
+# reproduction over its sample (reproduce --uncertainty) as a job array against the same reproduction run locally. It
+# fails, never skips, when Slurm cannot be started. Not in the sanitizer passes (the
 # daemons are not this project's code, and the same study engine runs there in Study.*).
 if(TARGET softankle_cli AND NOT SOFTANKLE_SANITIZE)
-  add_test(NAME Slurm.AStudyAndACalibrationAsJobArraysAreTheLocalRuns
+  add_test(NAME Slurm.AStudyACalibrationAndAReproductionAsJobArraysAreTheLocalRuns
            COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/slurm-test.sh $<TARGET_FILE:softankle_cli>
                    ${CMAKE_CURRENT_SOURCE_DIR}/studies/slurm-64.yaml ${CMAKE_CURRENT_BINARY_DIR}/slurm-check)
-  set_tests_properties(Slurm.AStudyAndACalibrationAsJobArraysAreTheLocalRuns PROPERTIES TIMEOUT 600 RUN_SERIAL TRUE)
+  set_tests_properties(Slurm.AStudyACalibrationAndAReproductionAsJobArraysAreTheLocalRuns PROPERTIES TIMEOUT 600 RUN_SERIAL TRUE)
 endif()

@@ -25,10 +25,19 @@
 #include "softankle/experiment/report.hpp"
 #include "softankle/experiment/study.hpp"
 #include "softankle/experiment/study_report.hpp"
+#include "journal.hpp"
+#include "uncertainty.hpp"
 
 namespace softankle::experiment {
 
 namespace fs = std::filesystem;
+using detail::JournalKind;
+using detail::JournalLines;
+using detail::JournalWriter;
+using detail::journal_file;
+using detail::open_journals;
+using detail::remove_journals;
+using detail::submit_parts;
 
 namespace {
 
@@ -460,7 +469,10 @@ CalibrationSet evaluate(const ReproduceOptions& base, const config::Overrides& o
   return s;
 }
 
-constexpr const char* kProgressFile = "robots.jsonl";
+const JournalKind kRobotsJournal{"calibration", "robots", "calibration", "robot"};
+// What a calibration writes in its DIR (--overwrite removes them, and nothing else).
+const std::vector<std::string> kCalibrationFiles{"report.md",    "calibration.json", "sample.json",
+                                                 "robots.jsonl*", "shards",           "slurm"};
 
 // What decides the robots a calibration draws and what each one gives: a progress file is resumed only by a
 // calibration with the same (the accepted fraction is not among them: it only selects).
@@ -471,17 +483,22 @@ nlohmann::json progress_fingerprint(const CalibrationResult& r, const ReproduceO
   if (base.overrides.frequency_hz) ov["frequency_hz"] = *base.overrides.frequency_hz;
   if (base.overrides.seed) ov["seed"] = *base.overrides.seed;
   return {{"target", o.target}, {"sets", o.sets}, {"seed", o.seed}, {"parameters", parameters_json(r.parameters)},
-          {"scenarios", o.scenario_dir}, {"overrides", ov}};
+          {"scenarios", o.scenario_dir.empty() ? "" : fs::absolute(o.scenario_dir).lexically_normal().string()},
+          {"overrides", ov}};
 }
 
-nlohmann::json set_line(std::size_t k, const CalibrationSet& s) {
+nlohmann::json figures_json(const std::vector<FigureCompare>& figures) {
   nlohmann::json figs = nlohmann::json::array();
-  for (const auto& f : s.figures) {
+  for (const auto& f : figures) {
     figs.push_back({{"name", f.name}, {"group", static_cast<int>(f.group)}, {"paper", f.paper}, {"ours", f.ours},
                     {"upper_bound", f.upper_bound}, {"percent_change", f.percent_change}, {"error", f.error}});
   }
-  return {{"k", k}, {"seed", s.seed}, {"values", s.values}, {"completed", s.completed},
-          {"stopped_by", s.stopped_by}, {"figures", figs}};
+  return figs;
+}
+
+nlohmann::json set_line(const CalibrationSet& s) {
+  return {{"seed", s.seed}, {"values", s.values}, {"completed", s.completed},
+          {"stopped_by", s.stopped_by}, {"figures", figures_json(s.figures)}};
 }
 
 // A NaN figure is written as null by nlohmann::json: read back as NaN.
@@ -489,13 +506,9 @@ double number_or_nan(const nlohmann::json& j) {
   return j.is_number() ? j.get<double>() : std::numeric_limits<double>::quiet_NaN();
 }
 
-CalibrationSet set_of_line(const nlohmann::json& j) {
-  CalibrationSet s;
-  s.seed = j.at("seed").get<std::uint64_t>();
-  s.values = j.at("values").get<std::vector<double>>();
-  s.completed = j.at("completed").get<bool>();
-  s.stopped_by = j.at("stopped_by").get<std::string>();
-  for (const auto& f : j.at("figures")) {
+std::vector<FigureCompare> figures_of_json(const nlohmann::json& figs) {
+  std::vector<FigureCompare> out;
+  for (const auto& f : figs) {
     FigureCompare c;
     c.name = f.at("name").get<std::string>();
     c.group = static_cast<FigureGroup>(f.at("group").get<int>());
@@ -504,82 +517,20 @@ CalibrationSet set_of_line(const nlohmann::json& j) {
     c.upper_bound = f.at("upper_bound").get<bool>();
     c.percent_change = f.at("percent_change").get<bool>();
     c.error = number_or_nan(f.at("error"));
-    s.figures.push_back(std::move(c));
+    out.push_back(std::move(c));
   }
+  return out;
+}
+
+CalibrationSet set_of_line(const nlohmann::json& j) {
+  CalibrationSet s;
+  s.seed = j.at("seed").get<std::uint64_t>();
+  s.values = j.at("values").get<std::vector<double>>();
+  s.completed = j.at("completed").get<bool>();
+  s.stopped_by = j.at("stopped_by").get<std::string>();
+  s.figures = figures_of_json(j.at("figures"));
   s.discrepancy = discrepancy(s.figures);
   return s;
-}
-
-// The robots an interrupted calibration finished, from DIR/robots.jsonl: index k -> its set (0: the shipped robot).
-// A last line cut short by the kill is left out; any other damage, or another calibration's file, is an error.
-std::vector<std::optional<CalibrationSet>> resume_progress(const std::string& file, const nlohmann::json& fingerprint,
-                                                           std::size_t count) {
-  std::vector<std::optional<CalibrationSet>> done(count);
-  std::ifstream in(file);
-  std::string line;
-  std::vector<std::string> lines;
-  while (std::getline(in, line)) lines.push_back(line);
-  const auto refuse = [&](std::size_t at, const std::string& why) {
-    return Error(Problem{file, "", "", "the progress of an interrupted calibration with the same options (or "
-                                       "--overwrite to start again)", static_cast<int>(at + 1), why});
-  };
-  if (lines.empty()) return done;
-  nlohmann::json head;
-  try {
-    head = nlohmann::json::parse(lines[0]);
-  } catch (const std::exception&) {
-    if (lines.size() == 1) return done;  // killed while writing its first line
-    throw refuse(0, "its first line is not JSON");
-  }
-  if (!head.is_object() || !head.contains("calibration") || head["calibration"] != fingerprint) {
-    throw refuse(0, "it is another calibration's (its options, scenarios or ranges differ)");
-  }
-  for (std::size_t i = 1; i < lines.size(); ++i) {
-    try {
-      const nlohmann::json j = nlohmann::json::parse(lines[i]);
-      const auto k = j.at("k").get<std::size_t>();
-      if (k >= count) throw refuse(i, fmt::format("robot {} is beyond the calibration's {}", k, count - 1));
-      done[k] = set_of_line(j);
-    } catch (const Error&) {
-      throw;
-    } catch (const std::exception& e) {
-      if (i + 1 == lines.size()) break;  // the line the kill cut short
-      throw refuse(i, std::string("a robot's line cannot be read: ") + e.what());
-    }
-  }
-  return done;
-}
-
-std::string shard_file(const std::string& dir, std::size_t part) {
-  return (fs::path(dir) / "shards" / fmt::format("robots-{}.jsonl", part)).string();
-}
-
-// The journals a whole calibration takes its finished robots from: its own and every array task's.
-std::vector<std::string> journals_of(const std::string& dir) {
-  std::vector<std::string> files;
-  std::error_code ec;
-  if (fs::is_regular_file(fs::path(dir) / kProgressFile, ec)) files.push_back((fs::path(dir) / kProgressFile).string());
-  std::vector<std::string> shards;
-  for (const auto& e : fs::directory_iterator(fs::path(dir) / "shards", ec)) {
-    const std::string name = e.path().filename().string();
-    if (name.rfind("robots-", 0) == 0 && e.path().extension() == ".jsonl") shards.push_back(e.path().string());
-  }
-  std::sort(shards.begin(), shards.end());
-  files.insert(files.end(), shards.begin(), shards.end());
-  return files;
-}
-
-// A journal's text: its first line, then one line per finished robot.
-void rewrite_journal(const std::string& file, const nlohmann::json& fingerprint,
-                     const std::vector<std::optional<CalibrationSet>>& finished, std::size_t part, std::size_t parts) {
-  std::string text = nlohmann::json{{"calibration", fingerprint}}.dump() + "\n";
-  for (std::size_t k = 0; k < finished.size(); ++k) {
-    if (finished[k] && (parts == 0 || k % parts == part)) text += set_line(k, *finished[k]).dump() + "\n";
-  }
-  write_file(file + ".tmp", text);  // then renamed: a kill now leaves the old file or the new one
-  std::error_code ec;
-  fs::rename(file + ".tmp", file, ec);
-  if (ec) throw Error(Problem{file, "", "", "", 0, "cannot be replaced: " + ec.message()});
 }
 
 }  // namespace
@@ -600,33 +551,16 @@ CalibrationResult calibrate(const CalibrationOptions& options, const runtime::Co
   // that a killed calibration loses only the robots it was running: run again into the same DIR, it runs only the
   // others (the same robots, the same result), taking the array tasks' robots too.
   const bool part_run = o.parts > 0;
-  const std::string progress_file =
-      part_run ? shard_file(o.out_dir, o.part) : (fs::path(o.out_dir) / kProgressFile).string();
   const nlohmann::json fingerprint = progress_fingerprint(r, base);
-  std::error_code ec;
+  const JournalLines lines =
+      open_journals(o.out_dir, kRobotsJournal, fingerprint, o.sets + 1, o.part, o.parts, "calibration.json",
+                    kCalibrationFiles, o.overwrite,
+                    [](const nlohmann::json& j) { (void)set_of_line(j); });
   std::vector<std::optional<CalibrationSet>> finished(o.sets + 1);
-  if (part_run) {
-    fs::create_directories(fs::path(o.out_dir) / "shards", ec);
-    if (ec) throw Error(Problem{o.out_dir, "", "", "", 0, "cannot create shards/: " + ec.message()});
-    if (fs::is_regular_file(progress_file, ec)) finished = resume_progress(progress_file, fingerprint, o.sets + 1);
-  } else {
-    const std::vector<std::string> journals = journals_of(o.out_dir);
-    const bool resuming = !o.overwrite && !journals.empty() && !fs::exists(fs::path(o.out_dir) / "calibration.json", ec);
-    if (resuming) {
-      for (const auto& f : journals) {
-        auto more = resume_progress(f, fingerprint, o.sets + 1);
-        for (std::size_t k = 0; k < more.size(); ++k) {
-          if (more[k] && !finished[k]) finished[k] = std::move(more[k]);
-        }
-      }
-    } else {
-      prepare_output_dir(o.out_dir, {"report.md", "calibration.json", "sample.json", "robots.jsonl*", "shards", "slurm"},
-                         o.overwrite);
-    }
+  for (std::size_t k = 0; k < lines.size(); ++k) {
+    if (lines[k]) finished[k] = set_of_line(*lines[k]);
   }
-  rewrite_journal(progress_file, fingerprint, finished, o.part, o.parts);
-  std::ofstream journal(progress_file, std::ios::app);
-  if (!journal) throw Error(Problem{progress_file, "", "", "", 0, std::string("cannot be written: ") + std::strerror(errno)});
+  JournalWriter journal(journal_file(o.out_dir, kRobotsJournal, o.part, o.parts));
 
   const auto design = unit_samples("latin-hypercube", o.sets, r.parameters.size(), o.seed);
   r.sets.resize(o.sets);
@@ -658,11 +592,11 @@ CalibrationResult calibrate(const CalibrationOptions& options, const runtime::Co
       s.values = std::move(values);
     }
     std::lock_guard<std::mutex> lock(m);
-    journal << set_line(k, s).dump() << '\n' << std::flush;
+    journal.add(k, set_line(s));
     (k == 0 ? r.shipped : r.sets[k - 1]) = std::move(s);
     if (progress) progress(++done, o.sets + 1, k == 0 ? "the shipped robot" : fmt::format("robot {}", k));
   });
-  if (!journal) throw Error(Problem{progress_file, "", "", "", 0, "could not be written to the end (disk full?)"});
+  journal.check();
   if (part_run) {
     r.part_only = true;
     r.wall_s = seconds_since(t0);
@@ -700,20 +634,20 @@ CalibrationResult calibrate(const CalibrationOptions& options, const runtime::Co
   write_file(r.json_path, r.json);
   if (!o.json_path.empty()) write_file(o.json_path, r.json);
   write_file(r.report_path, render_calibration_report(r, figs));
-  journal.close();
-  fs::remove(progress_file, ec);  // every robot is in calibration.json now
-  fs::remove_all(fs::path(o.out_dir) / "shards", ec);
+  remove_journals(o.out_dir, kRobotsJournal);  // every robot is in calibration.json now
   return r;
 }
 
-std::string calibration_shard_file(const std::string& dir, std::size_t part) { return shard_file(dir, part); }
+std::string calibration_shard_file(const std::string& dir, std::size_t part) {
+  return journal_file(dir, kRobotsJournal, part, part + 1);
+}
 
-CalibrationSubmission submit_calibration_slurm(const CalibrationOptions& options, const CalibrationSlurm& slurm) {
+SlurmPartsSubmission submit_calibration_slurm(const CalibrationOptions& options, const SlurmParts& slurm) {
   validate(options);
   std::vector<Problem> problems;
   if (options.parts > 0) problems.push_back({"", "--part", fmt::format("{}/{}", options.part, options.parts), "no --part with --slurm"});
-  if (!(1 <= slurm.robots_per_job && slurm.robots_per_job <= 100000)) {
-    problems.push_back({"", "--robots-per-job", std::to_string(slurm.robots_per_job), "1 to 100000"});
+  if (!(1 <= slurm.per_job && slurm.per_job <= 100000)) {
+    problems.push_back({"", "--robots-per-job", std::to_string(slurm.per_job), "1 to 100000"});
   }
   if (!options.parameters.empty() && options.ranges_file.empty()) {
     problems.push_back({"", "--ranges", "", "the ranges as a file (the array tasks read it)"});
@@ -729,42 +663,20 @@ CalibrationSubmission submit_calibration_slurm(const CalibrationOptions& options
   const ReproduceOptions base = bs_smc_runs(options);
   validate(base);
   load_experiment_scenarios(base.scenario_dir, base.subjects, base.overrides);
-  const fs::path dir = fs::absolute(options.out_dir).lexically_normal();
-  std::error_code ec;
-  const std::vector<std::string> journals = journals_of(dir.string());
-  if (!options.overwrite && !journals.empty() && !fs::exists(dir / "calibration.json", ec)) {
-    const nlohmann::json fingerprint = progress_fingerprint(r, base);
-    for (const auto& f : journals) (void)resume_progress(f, fingerprint, options.sets + 1);  // the same calibration
-  } else {
-    prepare_output_dir(dir.string(), {"report.md", "calibration.json", "sample.json", "robots.jsonl*", "shards", "slurm"},
-                       options.overwrite);
-  }
-  fs::create_directories(dir / "slurm", ec);
-  fs::create_directories(dir / "shards", ec);
-  const std::size_t robots = options.sets + 1, k = slurm.robots_per_job, chunks = (robots + k - 1) / k;
-  SlurmArrayJob job;
-  job.comment = fmt::format("softankle calibrate: {} robots, about {} per array task (docs/calibration.md)", robots, k);
-  job.name = "softankle-calibrate";
-  job.array = chunks > 1 ? fmt::format("0-{}", chunks - 1) : "0";
-  if (slurm.max_parallel > 0) job.array += fmt::format("%{}", slurm.max_parallel);
-  job.output = (dir / "slurm" / "%A_%a.out").string();
-  job.partition = slurm.partition;
+  const std::string dir = fs::absolute(options.out_dir).lexically_normal().string();
+  // DIR as a calibration prepares it; its journal then says that the shards to come are this calibration's.
+  (void)open_journals(dir, kRobotsJournal, progress_fingerprint(r, base), options.sets + 1, 0, 0, "calibration.json",
+                      kCalibrationFiles, options.overwrite, {});
   std::string args = fmt::format("calibrate --target {} --sets {} --seed {}", shell_quote(options.target), options.sets,
                                  options.seed);
   if (options.overrides.periods) args += fmt::format(" --periods {}", *options.overrides.periods);
   if (!options.scenario_dir.empty()) args += " --scenarios " + shell_quote(fs::absolute(options.scenario_dir).string());
   if (!options.ranges_file.empty()) args += " --ranges " + shell_quote(fs::absolute(options.ranges_file).string());
-  // Array task I runs the robots I, I + C, I + 2C, ... (the shipped one is robot 0).
-  job.body = fmt::format("C={}\nexec {} {} --out {} --part \"$SLURM_ARRAY_TASK_ID/$C\" --jobs 1 --quiet\n", chunks,
-                         shell_quote(slurm.softankle.empty() ? self_path() : slurm.softankle), args,
-                         shell_quote(dir.string()));
-  int number = 1;
-  while (fs::exists(dir / "slurm" / fmt::format("calibrate-{}.sbatch", number), ec)) ++number;
-  CalibrationSubmission out;
-  out.script = (dir / "slurm" / fmt::format("calibrate-{}.sbatch", number)).string();
-  out.job_id = submit_slurm_array(job, out.script, slurm.sbatch);
-  out.array_tasks = chunks;
-  return out;
+  const std::size_t robots = options.sets + 1;
+  return submit_parts(dir, "calibrate",
+                      fmt::format("softankle calibrate: {} robots, about {} per array task (docs/calibration.md)",
+                                  robots, slurm.per_job),
+                      args, robots, slurm);
 }
 
 // ---------------------------------------------------------------------------------------------------------------
@@ -835,77 +747,177 @@ CalibrationSample load_calibration_sample(const std::string& dir_or_file) {
   return s;
 }
 
+namespace {
+
+// Per task (a robot x seed): each controller's Table-7 figures and its published figures.
+struct UncertaintyTask {
+  std::vector<std::vector<std::pair<std::string, double>>> table7;  // per controller
+  std::vector<std::vector<FigureCompare>> figures;                  // per controller
+  std::size_t runs = 0, stopped = 0;
+};
+
+nlohmann::json task_line(const UncertaintyTask& t) {
+  nlohmann::json cs = nlohmann::json::array();
+  for (std::size_t c = 0; c < t.table7.size(); ++c) {
+    nlohmann::json t7 = nlohmann::json::array();
+    for (const auto& [key, v] : t.table7[c]) t7.push_back({key, v});
+    cs.push_back({{"table7", t7}, {"figures", figures_json(t.figures[c])}});
+  }
+  return {{"runs", t.runs}, {"stopped", t.stopped}, {"controllers", cs}};
+}
+
+UncertaintyTask task_of_line(const nlohmann::json& j, std::size_t controllers) {
+  UncertaintyTask t;
+  t.runs = j.at("runs").get<std::size_t>();
+  t.stopped = j.at("stopped").get<std::size_t>();
+  const auto& cs = j.at("controllers");
+  if (cs.size() != controllers) throw std::runtime_error("its controllers are not the reproduction's");
+  for (const auto& c : cs) {
+    std::vector<std::pair<std::string, double>> row;
+    for (const auto& kv : c.at("table7")) row.emplace_back(kv.at(0).get<std::string>(), number_or_nan(kv.at(1)));
+    t.table7.push_back(std::move(row));
+    t.figures.push_back(figures_of_json(c.at("figures")));
+  }
+  return t;
+}
+
+// What decides the tasks of a reproduction over a sample and what each gives: the sample's robots (not its path),
+// the seeds, the experiments as run. Not the main reproduction's own seed, its figures, logs or threads.
+nlohmann::json uncertainty_fingerprint(const ReproduceOptions& o, const CalibrationSample& sample) {
+  nlohmann::json robots = nlohmann::json::array();
+  for (const auto& r : sample.robots) {
+    nlohmann::json ov = nlohmann::json::array();
+    for (const auto& m : r.overrides) ov.push_back({m.key, m.value});
+    robots.push_back({{"seed", r.seed}, {"overrides", ov}});
+  }
+  nlohmann::json model = nlohmann::json::array();
+  for (const auto& m : o.model_overrides) model.push_back({m.key, m.value});
+  nlohmann::json experiments = nlohmann::json::array();
+  for (auto e : o.experiments) experiments.push_back(to_string(e));
+  nlohmann::json ov = nlohmann::json::object();
+  if (o.overrides.periods) ov["periods"] = *o.overrides.periods;
+  if (o.overrides.frequency_hz) ov["frequency_hz"] = *o.overrides.frequency_hz;
+  return {{"robots", robots},
+          {"seeds", o.uncertainty_seeds},
+          {"controllers", o.controllers},
+          {"subjects", o.subjects},
+          {"experiments", experiments},
+          {"scenarios", o.scenario_dir.empty() ? "" : fs::absolute(o.scenario_dir).lexically_normal().string()},
+          {"overrides", ov},
+          {"model_overrides", model}};
+}
+
+std::size_t uncertainty_tasks(const ReproduceOptions& o, const CalibrationSample& sample) {
+  return sample.robots.size() * static_cast<std::size_t>(o.uncertainty_seeds);
+}
+
+}  // namespace
+
+namespace detail {
+
+const JournalKind kUncertaintyJournal{"uncertainty", "uncertainty", "uncertainty reproduction", "task"};
+const std::vector<std::string> kReproduceFiles{"report.md",          "summary.json", "logs", "figures",
+                                               "uncertainty.jsonl*", "shards",       "slurm"};
+
+JournalLines open_uncertainty(const ReproduceOptions& o, const CalibrationSample& sample) {
+  const std::size_t controllers = o.controllers.size();
+  return open_journals(o.out_dir, kUncertaintyJournal, uncertainty_fingerprint(o, sample), uncertainty_tasks(o, sample),
+                       o.uncertainty_part, o.uncertainty_parts, "summary.json", kReproduceFiles, o.overwrite,
+                       [controllers](const nlohmann::json& j) { (void)task_of_line(j, controllers); });
+}
+
 UncertaintyResult run_uncertainty(const ReproduceOptions& options, const CalibrationSample& sample,
-                                  const runtime::ControllerMaker& maker, const ReproduceProgress& progress) {
+                                  const JournalLines& finished, const runtime::ControllerMaker& maker,
+                                  const ReproduceProgress& progress) {
   const auto t0 = std::chrono::steady_clock::now();
   ReproduceOptions base = options;  // the same experiments, controllers and subjects
   base.write_logs = false;
   base.figures = false;
   base.sweep_frequencies_hz.clear();
   base.uncertainty_dir.clear();
+  base.uncertainty_parts = 0;
   base.jobs = 1;
   base.out_dir = ".";
   const auto seeds = static_cast<std::size_t>(options.uncertainty_seeds);
-  const std::size_t n = sample.robots.size() * seeds;
+  const std::size_t n = uncertainty_tasks(options, sample);
+  const std::size_t part = options.uncertainty_part, parts = options.uncertainty_parts;
+  if (finished.size() != n) throw Error(fmt::format("uncertainty: {} journal entries for {} tasks", finished.size(), n));
 
-  // Per robot x seed: each controller's Table-7 figures and sine figures.
   static const char* const kKeys[] = {"me_pct", "ae_pct", "rmsd_deg", "mean_me_pct", "mean_ae_pct", "mean_rmsd_deg"};
-  struct One {
-    std::vector<std::vector<std::pair<std::string, double>>> table7;  // per controller
-    std::vector<std::vector<FigureCompare>> figures;                  // per controller
-    std::size_t runs = 0, stopped = 0;
-  };
-  std::vector<One> all(n);
+  std::vector<std::optional<UncertaintyTask>> all(n);
+  std::vector<std::size_t> pending;
+  UncertaintyResult u;
+  for (std::size_t k = 0; k < n; ++k) {
+    if (finished[k]) {
+      all[k] = task_of_line(*finished[k], options.controllers.size());
+      ++u.resumed;
+    } else if (parts == 0 || k % parts == part) {
+      pending.push_back(k);
+    }
+  }
+  u.ran = pending.size();
+  // Each task's line is appended as it ends: a killed reproduction loses only the tasks it was running.
+  detail::JournalWriter journal(journal_file(options.out_dir, kUncertaintyJournal, part, parts));
   std::mutex m;
-  std::size_t done = 0;
-  parallel_for(n, options.jobs, [&](std::size_t k) {
+  std::size_t done = u.resumed;
+  const std::size_t total = parts == 0 ? n : u.resumed + pending.size();
+  parallel_for(pending.size(), options.jobs, [&](std::size_t j) {
+    const std::size_t k = pending[j];
     const auto& robot = sample.robots[k / seeds];
     ReproduceOptions ro = base;
     ro.model_overrides = robot.overrides;
     ro.overrides.seed = robot.seed + (k % seeds) * kSeedStride;
     const ReproduceResult res = run_experiments(ro, maker);
-    One& one = all[k];
+    UncertaintyTask one;
     one.runs = res.runs.size();
     for (const auto& run : res.runs) one.stopped += !run.completed;
     for (const auto& c : options.controllers) {
       const Table7Row t = table7_row(res, c);
       std::vector<std::pair<std::string, double>> row;
-      for (const auto& [part, has, pm] : {std::tuple{"no_subject", t.has_no_subject, t.no_subject},
+      for (const auto& [name, has, pm] : {std::tuple{"no_subject", t.has_no_subject, t.no_subject},
                                           std::tuple{"with_subject", t.has_subject, t.with_subject}}) {
         if (!has) continue;
         const double v[] = {pm.me_pct, pm.ae_pct, pm.rmsd_deg, pm.mean_me_pct, pm.mean_ae_pct, pm.mean_rmsd_deg};
-        for (std::size_t q = 0; q < 6; ++q) row.emplace_back(std::string(part) + "." + kKeys[q], v[q]);
+        for (std::size_t q = 0; q < 6; ++q) row.emplace_back(std::string(name) + "." + kKeys[q], v[q]);
       }
       one.table7.push_back(std::move(row));
       one.figures.push_back(compare_to_paper(res, c));
     }
+    std::lock_guard<std::mutex> lock(m);
+    journal.add(k, task_line(one));
+    all[k] = std::move(one);
     if (progress) {
-      std::lock_guard<std::mutex> lock(m);
-      progress(++done, n, fmt::format("uncertainty: robot {} seed {}", k / seeds + 1, ro.overrides.seed.value_or(0)));
+      progress(++done, total, fmt::format("uncertainty: robot {} seed {}", k / seeds + 1, ro.overrides.seed.value_or(0)));
     }
   });
+  journal.check();
 
-  UncertaintyResult u;
   u.sample_file = sample.file;
   u.sets = sample.robots.size();
   u.seeds = seeds;
   for (const auto& one : all) {
-    u.runs += one.runs;
-    u.stopped_runs += one.stopped;
+    if (!one) continue;
+    u.runs += one->runs;
+    u.stopped_runs += one->stopped;
+  }
+  u.wall_s = seconds_since(t0);
+  if (parts > 0) {
+    u.part_only = true;
+    return u;
   }
   for (std::size_t c = 0; c < options.controllers.size(); ++c) {
     UncertaintyResult::Controller uc;
     uc.controller = options.controllers[c];
-    const auto& first = all.front();
+    const auto& first = *all.front();
     for (std::size_t q = 0; q < first.table7[c].size(); ++q) {
       std::vector<double> v;
-      for (const auto& one : all) v.push_back(one.table7[c][q].second);
+      for (const auto& one : all) v.push_back(one->table7[c][q].second);
       uc.table7.emplace_back(first.table7[c][q].first, interval_of(v));
       uc.table7_values.emplace_back(first.table7[c][q].first, std::move(v));
     }
     for (std::size_t f = 0; f < first.figures[c].size(); ++f) {
       std::vector<double> v;
-      for (const auto& one : all) v.push_back(one.figures[c][f].ours);
+      for (const auto& one : all) v.push_back(one->figures[c][f].ours);
       uc.figures.push_back({first.figures[c][f].name, first.figures[c][f].paper, interval_of(v),
                             first.figures[c][f].upper_bound});
     }
@@ -913,6 +925,56 @@ UncertaintyResult run_uncertainty(const ReproduceOptions& options, const Calibra
   }
   u.wall_s = seconds_since(t0);
   return u;
+}
+
+}  // namespace detail
+
+SlurmPartsSubmission submit_uncertainty_slurm(const ReproduceOptions& options, const SlurmParts& slurm) {
+  validate(options);
+  std::vector<Problem> problems;
+  if (options.uncertainty_dir.empty()) {
+    problems.push_back({"", "--slurm", "", "--uncertainty (the runs over the sample are what it submits)", 0,
+                        "only with --uncertainty"});
+  }
+  if (options.uncertainty_parts > 0) {
+    problems.push_back({"", "--part", fmt::format("{}/{}", options.uncertainty_part, options.uncertainty_parts),
+                        "no --part with --slurm"});
+  }
+  if (!(1 <= slurm.per_job && slurm.per_job <= 100000)) {
+    problems.push_back({"", "--tasks-per-job", std::to_string(slurm.per_job), "1 to 100000"});
+  }
+  if (!options.model_overrides.empty()) {
+    problems.push_back({"", "model overrides", "", "none with --slurm (the array tasks' command line has none)"});
+  }
+  if (!problems.empty()) throw Error(std::move(problems));
+  const CalibrationSample sample = load_calibration_sample(options.uncertainty_dir);
+  load_experiment_scenarios(options.scenario_dir, options.subjects, options.overrides);  // bad scenarios fail here
+  ReproduceOptions o = options;
+  o.out_dir = fs::absolute(options.out_dir).lexically_normal().string();
+  // DIR as reproduce prepares it; its journal then says that the shards to come are this reproduction's.
+  (void)detail::open_uncertainty(o, sample);
+  std::vector<std::string> subjects, experiments;
+  for (int s : o.subjects) subjects.push_back(std::to_string(s));
+  for (auto e : o.experiments) experiments.emplace_back(to_string(e));
+  const auto join = [](const std::vector<std::string>& v) {
+    std::string out;
+    for (const auto& x : v) out += (out.empty() ? "" : ",") + x;
+    return out;
+  };
+  std::string args = fmt::format("reproduce --uncertainty {} --uncertainty-seeds {} --controllers {} --subjects {} "
+                                 "--experiments {} --no-figures --no-logs",
+                                 shell_quote(fs::absolute(sample.file).string()), o.uncertainty_seeds,
+                                 shell_quote(join(o.controllers)), subjects.empty() ? "none" : join(subjects),
+                                 join(experiments));
+  if (o.overrides.periods) args += fmt::format(" --periods {}", *o.overrides.periods);
+  if (o.overrides.frequency_hz) args += fmt::format(" --frequency-hz {}", *o.overrides.frequency_hz);
+  if (!o.scenario_dir.empty()) args += " --scenarios " + shell_quote(fs::absolute(o.scenario_dir).string());
+  const std::size_t n = uncertainty_tasks(o, sample);
+  return detail::submit_parts(o.out_dir, "uncertainty",
+                              fmt::format("softankle reproduce --uncertainty: {} robots x {} seeds, about {} per array "
+                                          "task (docs/calibration.md)",
+                                          sample.robots.size(), o.uncertainty_seeds, slurm.per_job),
+                              args, n, slurm);
 }
 
 }  // namespace softankle::experiment

@@ -26,6 +26,7 @@
 #include "softankle/experiment/calibrate.hpp"
 #include "softankle/experiment/report.hpp"
 #include "softankle/model/kinematics.hpp"
+#include "uncertainty.hpp"
 
 #ifndef SOFTANKLE_VERSION
 #define SOFTANKLE_VERSION "unknown"
@@ -522,6 +523,13 @@ void validate(const ReproduceOptions& o) {
   if (!(1 <= o.uncertainty_seeds && o.uncertainty_seeds <= 100)) {
     throw Error(Problem{"", "uncertainty_seeds", std::to_string(o.uncertainty_seeds), "1 .. 100"});
   }
+  if (o.uncertainty_parts > 0 && o.uncertainty_dir.empty()) {
+    throw Error(Problem{"", "--part", fmt::format("{}/{}", o.uncertainty_part, o.uncertainty_parts),
+                        "only with --uncertainty (a part of the runs over the sample)"});
+  }
+  if (o.uncertainty_parts > 0 && o.uncertainty_part >= o.uncertainty_parts) {
+    throw Error(Problem{"", "--part", fmt::format("{}/{}", o.uncertainty_part, o.uncertainty_parts), "I/C with I < C"});
+  }
   const Protocol& a = o.analysis;
   require(a.chattering_cutoff_hz > 0.0, "chattering_cutoff_hz", a.chattering_cutoff_hz, "> 0 Hz");
   require(0.0 < a.step_band_fraction && a.step_band_fraction < 1.0, "step_band_fraction", a.step_band_fraction,
@@ -727,10 +735,20 @@ ReproduceResult reproduce(const ReproduceOptions& options, const runtime::Contro
   res.protocol = protocol_of(scenarios, o.analysis);
   // The sample is read before anything is written or run, so that a bad calibration directory fails at once.
   std::optional<CalibrationSample> sample;
-  if (!o.uncertainty_dir.empty()) sample = load_calibration_sample(o.uncertainty_dir);
-
-  // Nothing old beside the new: a new or empty directory, or --overwrite (what reproduce writes is removed first).
-  prepare_output_dir(o.out_dir, {"report.md", "summary.json", "logs", "figures"}, o.overwrite);
+  detail::JournalLines finished;
+  if (!o.uncertainty_dir.empty()) {
+    sample = load_calibration_sample(o.uncertainty_dir);
+    // DIR prepared, or the journals of an interrupted reproduction over the same sample taken (another's: an error).
+    finished = detail::open_uncertainty(o, *sample);
+    if (o.uncertainty_parts > 0) {  // an array task of --slurm: its share of the sample's runs, and nothing else
+      res.uncertainty = detail::run_uncertainty(o, *sample, finished, maker, progress);
+      res.total_wall_s = seconds_since(t0);
+      return res;
+    }
+  } else {
+    // Nothing old beside the new: a new or empty directory, or --overwrite (what reproduce writes is removed first).
+    prepare_output_dir(o.out_dir, detail::kReproduceFiles, o.overwrite);
+  }
   if (o.write_logs) {
     std::error_code ec;
     fs::create_directories(fs::path(o.out_dir) / "logs", ec);
@@ -740,8 +758,7 @@ ReproduceResult reproduce(const ReproduceOptions& options, const runtime::Contro
   res.runs_wall_s = seconds_since(t0);
 
   if (!o.sweep_frequencies_hz.empty()) res.sweep = sweep(o, scenarios, maker, progress);
-  if (sample) res.uncertainty = run_uncertainty(o, *sample, maker, progress);
-
+  if (sample) res.uncertainty = detail::run_uncertainty(o, *sample, finished, maker, progress);
 
   const auto tf = std::chrono::steady_clock::now();
   if (o.figures) res.figure_files = write_figures(res, o.out_dir, o.jobs, &res.warnings);
@@ -754,6 +771,7 @@ ReproduceResult reproduce(const ReproduceOptions& options, const runtime::Contro
   write_file(res.summary_path, summary);
   if (!o.json_path.empty()) write_file(o.json_path, summary);
   write_file(res.report_path, render_report(res));
+  if (sample) detail::remove_journals(o.out_dir, detail::kUncertaintyJournal);  // every task is in summary.json now
   return res;
 }
 

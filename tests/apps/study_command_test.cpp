@@ -76,6 +76,27 @@ TEST(CalibrateCommand, ABadRangesFileExitsTwoNamingItsProblems) {
   EXPECT_FALSE(std::filesystem::exists(d.path / "cal"));
 }
 
+// reproduce --uncertainty's Slurm and part options: --slurm and --part only with --uncertainty, --part as I/C with
+// I < C; each exits 2 naming the option, before anything is written.
+TEST(CalibrateCommand, TheReproductionOverTheSamplesSlurmAndPartOptionsAreChecked) {
+  TempDir d;
+  const std::string out = d.str() + "/rep";
+  const std::pair<std::string, std::string> cases[] = {
+      {"--slurm --tasks-per-job 4", "--slurm"},
+      {"--part 0/2", "--part"},
+      {"--uncertainty --part 2/2", "--part"},
+      {"--uncertainty --part 1-2", "--part"},
+      {"--uncertainty --slurm --part 0/2", "--part"},
+      {"--uncertainty --slurm --tasks-per-job 0", "--tasks-per-job"},
+  };
+  for (const auto& [args, key] : cases) {
+    const ShellResult r = run_shell(kCli + " reproduce --out " + out + " --quiet " + args + " 2>&1");
+    EXPECT_EQ(r.code, 2) << args << ": " << r.out;
+    EXPECT_NE(r.out.find(key), std::string::npos) << args << ": " << r.out;
+    EXPECT_FALSE(std::filesystem::exists(out)) << args;
+  }
+}
+
 // `study report DIR` after the shipped grid's first tasks, and `robustness` end to end on a small preset: its page,
 // its JSON (one controller, its cases), its figures.
 TEST(StudyCommand, ReportAndRobustnessRunEndToEnd) {

@@ -330,6 +330,83 @@ TEST(Calibrate, KeepsTheClosestFinishedRobotsAndTheSampleReproducesThem) {
   EXPECT_NE(text.find("## Uncertainty: the calibrated sample"), std::string::npos);
 }
 
+// reproduce --uncertainty as tasks of a journal (robot x seed): an array task's part writes only its shard; a whole
+// run takes the parts' tasks (a last line cut short by a kill left out), runs the others and gives the summary of an
+// uninterrupted run byte for byte, then removes the journals; a journal of another sample is refused, naming it.
+TEST(Calibrate, AReproductionOverTheSampleResumesFromItsJournalsAndItsParts) {
+  TempDir dir("softankle-uncertainty");
+  const std::string sample = test::write_text(
+      dir.path / "sample.json",
+      R"({"robots": [{"seed": 2, "overrides": {"truth.mass_scale": "1.1"}},
+                     {"seed": 5, "overrides": {"truth.mass_scale": "1.15"}},
+                     {"seed": 9, "overrides": {"truth.mass_scale": "1.2"}}]})");
+  const auto maker = config::default_controller_maker();
+  ReproduceOptions o;
+  o.experiments = {Experiment::kStep};
+  o.subjects = {};
+  o.overrides = short_protocol();
+  o.write_logs = false;
+  o.figures = false;
+  o.uncertainty_dir = sample;
+  o.uncertainty_seeds = 2;  // 6 tasks
+  ReproduceOptions straight = o;
+  straight.out_dir = (dir.path / "straight").string();
+  const ReproduceResult a = reproduce(straight, maker);
+  ASSERT_TRUE(a.uncertainty.has_value());
+  EXPECT_EQ(a.uncertainty->ran, 6u);
+  EXPECT_EQ(a.uncertainty->resumed, 0u);
+  EXPECT_FALSE(fs::exists(fs::path(straight.out_dir) / "uncertainty.jsonl"));
+
+  ReproduceOptions part = o;
+  part.out_dir = (dir.path / "parted").string();
+  part.uncertainty_part = 1;
+  part.uncertainty_parts = 2;
+  const ReproduceResult p = reproduce(part, maker);
+  ASSERT_TRUE(p.uncertainty.has_value());
+  EXPECT_TRUE(p.uncertainty->part_only);
+  EXPECT_EQ(p.uncertainty->ran, 3u);  // tasks 1, 3, 5
+  EXPECT_TRUE(p.uncertainty->controllers.empty());
+  EXPECT_FALSE(fs::exists(fs::path(part.out_dir) / "summary.json"));
+  const fs::path shard = fs::path(part.out_dir) / "shards" / "uncertainty-1.jsonl";
+  ASSERT_TRUE(fs::is_regular_file(shard));
+  // Run again, the part finds its tasks done.
+  EXPECT_EQ(reproduce(part, maker).uncertainty->ran, 0u);
+  std::ofstream(shard, std::ios::app) << R"({"k": 0, "runs": 2, "controll)";  // a kill in the middle of a line
+
+  ReproduceOptions whole = o;
+  whole.out_dir = part.out_dir;
+  const ReproduceResult b = reproduce(whole, maker);
+  ASSERT_TRUE(b.uncertainty.has_value());
+  EXPECT_EQ(b.uncertainty->resumed, 3u);
+  EXPECT_EQ(b.uncertainty->ran, 3u);
+  EXPECT_EQ(test::read_text(fs::path(whole.out_dir) / "summary.json"),
+            test::read_text(fs::path(straight.out_dir) / "summary.json"));
+  EXPECT_FALSE(fs::exists(fs::path(whole.out_dir) / "shards"));
+  EXPECT_FALSE(fs::exists(fs::path(whole.out_dir) / "uncertainty.jsonl"));
+
+  // A journal of another sample (its robots differ) in the folder: refused, naming the file; nothing runs.
+  ReproduceOptions other = o;
+  other.out_dir = (dir.path / "other").string();
+  other.uncertainty_part = 0;
+  other.uncertainty_parts = 2;
+  (void)reproduce(other, maker);
+  other.uncertainty_parts = 0;
+  other.uncertainty_seeds = 1;
+  const auto ps = test::problems_of([&] { reproduce(other, maker); });
+  ASSERT_EQ(ps.size(), 1u);
+  EXPECT_EQ(ps[0].file, (fs::path(other.out_dir) / "shards" / "uncertainty-0.jsonl").string());
+  EXPECT_NE(ps[0].message().find("another uncertainty reproduction's"), std::string::npos) << ps[0].message();
+  // --part needs --uncertainty and I < C.
+  ReproduceOptions bad = o;
+  bad.out_dir = (dir.path / "bad").string();
+  bad.uncertainty_part = 2;
+  bad.uncertainty_parts = 2;
+  EXPECT_THROW(validate(bad), Error);
+  bad.uncertainty_part = 0;
+  bad.uncertainty_dir.clear();
+  EXPECT_THROW(validate(bad), Error);
+}
+
 // The shipped calibration (config/calibration) is this build's: its closest robot, run again through the full
 // experiments, has the discrepancy that calibration.json recorded. When the plant or BS-SMC's gains change, this
 // fails: run `softankle calibrate --out config/calibration --overwrite` and commit its files (docs/calibration.md).

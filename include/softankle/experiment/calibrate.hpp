@@ -106,26 +106,27 @@ struct CalibrationResult {
 CalibrationResult calibrate(const CalibrationOptions& options, const runtime::ControllerMaker& maker,
                             const ReproduceProgress& progress = {});
 
-/// `calibrate --slurm`: a job array of C = ceil((sets + 1) / robots_per_job) array tasks, array task I running
-/// `softankle calibrate <the same options> --out DIR --part I/C --jobs 1` into DIR/shards/robots-I.jsonl. The same
-/// command without --slurm then collects: it takes every robot of the shards, runs any robot they lack here, and
-/// writes the calibration's files (the same as a local run's).
-struct CalibrationSlurm {
+/// A computation of numbered tasks as a Slurm job array (`calibrate --slurm`, `reproduce --uncertainty --slurm`):
+/// C = ceil(tasks / per_job) array tasks, array task I running the same command with `--part I/C --jobs 1`, the
+/// tasks k with k % C == I, into DIR/shards/. The same command without --slurm then collects: it takes every task of
+/// the shards, runs any task they lack here, and writes the files a local run writes (the same).
+struct SlurmParts {
   std::string partition;             ///< "" = the cluster's default
   unsigned max_parallel = 0;         ///< the array's %N throttle; 0 = none
-  std::size_t robots_per_job = 16;   ///< 1 .. 100000
+  std::size_t per_job = 16;          ///< tasks per array task, 1 .. 100000
   std::string softankle;             ///< the binary the array tasks run; "" = this one
   std::string sbatch = "sbatch";
 };
-struct CalibrationSubmission {
+struct SlurmPartsSubmission {
   std::string job_id, script;
   std::size_t array_tasks = 0;
 };
 /// DIR/shards/robots-I.jsonl: where `--part I/C` appends its robots.
 std::string calibration_shard_file(const std::string& dir, std::size_t part);
-/// Checks the options, prepares DIR (as a calibration does: new, empty, --overwrite, or an unfinished calibration's
-/// with the same options), writes DIR/slurm/calibrate-<n>.sbatch and submits it. Throws softankle::Error.
-CalibrationSubmission submit_calibration_slurm(const CalibrationOptions& options, const CalibrationSlurm& slurm);
+/// `calibrate --slurm`, its tasks the robots (the shipped one, then the drawn ones): checks the options, prepares DIR
+/// (as a calibration does: new, empty, --overwrite, or an unfinished calibration's with the same options), writes
+/// DIR/slurm/calibrate-<n>.sbatch and submits it. Throws softankle::Error.
+SlurmPartsSubmission submit_calibration_slurm(const CalibrationOptions& options, const SlurmParts& slurm);
 
 /// A calibrated sample as `--uncertainty` reads it (DIR/sample.json, or the file itself).
 struct CalibrationSample {
@@ -141,10 +142,11 @@ CalibrationSample load_calibration_sample(const std::string& dir_or_file);
 /// The shipped calibration's directory (config/calibration beside the shipped configuration).
 std::string shipped_calibration_dir();
 
-/// The experiments of `options` over every robot of the sample x options.uncertainty_seeds seeds (seed k of a
-/// robot: its own + 1000 k), in parallel on options.jobs threads; each controller's Table 7 and every figure the
-/// paper publishes for BS-SMC (compare_to_paper) as intervals.
-UncertaintyResult run_uncertainty(const ReproduceOptions& options, const CalibrationSample& sample,
-                                  const runtime::ControllerMaker& maker, const ReproduceProgress& progress = {});
+/// `reproduce --uncertainty --slurm`: the runs over the sample (robot x seed) as the job array of SlurmParts, each
+/// array task `softankle reproduce --uncertainty SAMPLE --part I/C` with the same experiments; the same reproduce
+/// without --slurm then collects them, runs the main reproduction and any task the shards lack, and writes what a
+/// local run writes. Checks the options (options that the array tasks' command line cannot carry are refused),
+/// prepares out_dir and submits DIR/slurm/uncertainty-<n>.sbatch. Throws softankle::Error.
+SlurmPartsSubmission submit_uncertainty_slurm(const ReproduceOptions& options, const SlurmParts& slurm);
 
 }  // namespace softankle::experiment

@@ -196,6 +196,9 @@ struct ReproduceOptions {
   /// the paper publishes for BS-SMC are reported as median and 90 % interval beside the default robot's.
   std::string uncertainty_dir;
   int uncertainty_seeds = 1;            ///< seeds per robot of the sample, 1 .. 100 (each robot has its own)
+  /// With --uncertainty, `--part I/C`: run only the sample's tasks k (robot k / seeds, its seed k % seeds) with
+  /// k % C == I into out_dir/shards/uncertainty-I.jsonl, and nothing else (a Slurm array task). parts 0: everything.
+  std::size_t uncertainty_part = 0, uncertainty_parts = 0;
 };
 
 /// A figure over a sample of robots: its median and 90 % interval (5th and 95th percentiles, linear
@@ -225,6 +228,10 @@ struct UncertaintyResult {
   std::size_t sets = 0, seeds = 0;      ///< robots of the sample, seeds per robot
   std::size_t runs = 0, stopped_runs = 0;  ///< runs made; of them stopped by the supervisor (their figures kept)
   double wall_s = 0.0;
+  /// Tasks (robot x seed) run by this call, and taken from an interrupted run's journals or the array tasks' shards
+  /// (out_dir/uncertainty.jsonl, out_dir/shards/uncertainty-I.jsonl; docs/calibration.md).
+  std::size_t ran = 0, resumed = 0;
+  bool part_only = false;               ///< a `--part` run: its tasks only, no interval, nothing else written
   struct Controller {
     std::string controller;
     /// Table 7: "no_subject.me_pct", "with_subject.rmsd_deg", ... (table7_row's keys), with every robot's value.
