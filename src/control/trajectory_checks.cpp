@@ -206,82 +206,107 @@ void sample_times(const Trajectory& tr, double dt, F&& f) {
 
 }  // namespace
 
-TrajectoryCheck check_range_of_motion(const Trajectory& trajectory, const model::RangeOfMotion& rom,
-                                      double margin_rad, double sample_dt_s) {
+namespace {
+
+// The range's check of one sample (q at t): false and `out` filled when an angle is outside [lo, hi] (the range of
+// motion minus the margin).
+bool angle_ok(const Vec2& q, double t, const Vec2& lo, const Vec2& hi, double margin_rad, TrajectoryCheck* out) {
+  static const char* const lo_name[2] = {"eversion", "dorsiflexion"};
+  static const char* const hi_name[2] = {"inversion", "plantarflexion"};
+  for (int a = 0; a < 2; ++a) {
+    if (lo[a] <= q[a] && q[a] <= hi[a]) continue;
+    out->ok = false;
+    out->quantity = "angle";
+    out->t_s = t;
+    out->axis = a;
+    out->value = q[a];
+    out->margin = margin_rad;
+    if (!std::isfinite(q[a])) {
+      out->limit_name = "finite";
+      out->limit = std::numeric_limits<double>::quiet_NaN();
+    } else if (q[a] < lo[a]) {
+      out->limit_name = lo_name[a];
+      out->limit = lo[a];
+    } else {
+      out->limit_name = hi_name[a];
+      out->limit = hi[a];
+    }
+    return false;
+  }
+  return true;
+}
+
+// The speed's and acceleration's check of one sample: false and `out` filled when either is beyond its limit.
+bool motion_ok(const Reference& r, double t, const MotionLimits& limits, TrajectoryCheck* out) {
+  for (int a = 0; a < 2; ++a) {
+    const bool speed_bad = !(std::abs(r.qd[a]) <= limits.max_speed_rad_s);
+    const bool acc_bad = !(std::abs(r.qdd[a]) <= limits.max_acceleration_rad_s2);
+    if (!speed_bad && !acc_bad) continue;
+    out->ok = false;
+    out->t_s = t;
+    out->axis = a;
+    if (speed_bad) {
+      out->quantity = "speed";
+      out->limit_name = "max speed";
+      out->value = r.qd[a];
+      out->limit = limits.max_speed_rad_s;
+    } else {
+      out->quantity = "acceleration";
+      out->limit_name = "max acceleration";
+      out->value = r.qdd[a];
+      out->limit = limits.max_acceleration_rad_s2;
+    }
+    return false;
+  }
+  return true;
+}
+
+void check_margin(double margin_rad) {
   if (!(margin_rad >= 0.0 && std::isfinite(margin_rad)))
     throw Error(Problem{"", "margin_rad", num(margin_rad), "a finite margin >= 0 rad", 0, "not a usable margin"});
+}
+
+}  // namespace
+
+TrajectoryCheck check_range_of_motion(const Trajectory& trajectory, const model::RangeOfMotion& rom,
+                                      double margin_rad, double sample_dt_s) {
+  check_margin(margin_rad);
   const Vec2 lo = rom.lower() + Vec2::Constant(margin_rad);
   const Vec2 hi = rom.upper() - Vec2::Constant(margin_rad);
-  const char* lo_name[2] = {"eversion", "dorsiflexion"};
-  const char* hi_name[2] = {"inversion", "plantarflexion"};
   TrajectoryCheck out;
-  sample_times(trajectory, sample_dt_s, [&](double t) {
-    const Vec2 q = trajectory.evaluate(t).q;
-    for (int a = 0; a < 2; ++a) {
-      if (lo[a] <= q[a] && q[a] <= hi[a]) continue;
-      out.ok = false;
-      out.quantity = "angle";
-      out.t_s = t;
-      out.axis = a;
-      out.value = q[a];
-      out.margin = margin_rad;
-      if (!std::isfinite(q[a])) {
-        out.limit_name = "finite";
-        out.limit = std::numeric_limits<double>::quiet_NaN();
-      } else if (q[a] < lo[a]) {
-        out.limit_name = lo_name[a];
-        out.limit = lo[a];
-      } else {
-        out.limit_name = hi_name[a];
-        out.limit = hi[a];
-      }
-      return false;
-    }
-    return true;
-  });
+  sample_times(trajectory, sample_dt_s,
+               [&](double t) { return angle_ok(trajectory.evaluate(t).q, t, lo, hi, margin_rad, &out); });
   return out;
 }
 
 TrajectoryCheck check_motion_limits(const Trajectory& trajectory, const MotionLimits& limits, double sample_dt_s) {
   detail::check_params(limits);
   TrajectoryCheck out;
-  sample_times(trajectory, sample_dt_s, [&](double t) {
-    const Reference r = trajectory.evaluate(t);
-    for (int a = 0; a < 2; ++a) {
-      const bool speed_bad = !(std::abs(r.qd[a]) <= limits.max_speed_rad_s);
-      const bool acc_bad = !(std::abs(r.qdd[a]) <= limits.max_acceleration_rad_s2);
-      if (!speed_bad && !acc_bad) continue;
-      out.ok = false;
-      out.t_s = t;
-      out.axis = a;
-      if (speed_bad) {
-        out.quantity = "speed";
-        out.limit_name = "max speed";
-        out.value = r.qd[a];
-        out.limit = limits.max_speed_rad_s;
-      } else {
-        out.quantity = "acceleration";
-        out.limit_name = "max acceleration";
-        out.value = r.qdd[a];
-        out.limit = limits.max_acceleration_rad_s2;
-      }
-      return false;
-    }
-    return true;
-  });
+  sample_times(trajectory, sample_dt_s, [&](double t) { return motion_ok(trajectory.evaluate(t), t, limits, &out); });
   return out;
 }
 
 void require_safe(const Trajectory& trajectory, const model::RangeOfMotion& rom, const TrajectoryLimits& limits) {
+  // One walk along the path for both checks (each sample evaluated once), until each has found its first violation:
+  // the same findings as check_range_of_motion and check_motion_limits.
+  check_margin(limits.rom_margin_rad);
+  detail::check_params(limits.motion);
+  const Vec2 lo = rom.lower() + Vec2::Constant(limits.rom_margin_rad);
+  const Vec2 hi = rom.upper() - Vec2::Constant(limits.rom_margin_rad);
+  TrajectoryCheck angle, motion;
+  sample_times(trajectory, limits.sample_dt_s, [&](double t) {
+    const Reference r = trajectory.evaluate(t);
+    if (angle.ok) (void)angle_ok(r.q, t, lo, hi, limits.rom_margin_rad, &angle);
+    if (motion.ok) (void)motion_ok(r, t, limits.motion, &motion);
+    return angle.ok || motion.ok;
+  });
   std::vector<Problem> problems;
-  const TrajectoryCheck angle = check_range_of_motion(trajectory, rom, limits.rom_margin_rad, limits.sample_dt_s);
   if (!angle.ok)
     problems.push_back({"", "trajectory", "", fmt::format("{} within [{}, {}] deg (range of motion minus margin {} deg)",
                                     angle.axis == 1 ? "phi" : "theta",
                                     deg(rom.lower()[angle.axis == 1 ? 1 : 0] + limits.rom_margin_rad),
                                     deg(rom.upper()[angle.axis == 1 ? 1 : 0] - limits.rom_margin_rad),
                                     deg(limits.rom_margin_rad)), 0, angle.message()});
-  const TrajectoryCheck motion = check_motion_limits(trajectory, limits.motion, limits.sample_dt_s);
   if (!motion.ok) {
     const char* unit = motion.quantity == "speed" ? "deg/s" : "deg/s^2";
     problems.push_back({"", "trajectory", "", fmt::format("|{}| <= {} {}", motion.quantity, deg(motion.limit), unit),
