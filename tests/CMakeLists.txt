@@ -45,7 +45,7 @@ set(SOFTANKLE_REALTIME_TESTS
 # Under ASan these take minutes (the plant's arithmetic at -O1 with checks: 83 s for the calibration's 10 robots);
 # the release pass runs them, and the sanitizer passes run the rest of their files.
 set(SOFTANKLE_SANITIZER_SLOW_TESTS
-    "Identify.RecoversTheSimulatedRobotsValvesOverTenSeeds:Calibrate.KeepsTheClosestFinishedRobotsAndTheSampleReproducesThem:IdentifyPlatform.RecoversTheSimulatedPlatformWithinItsStatedErrors:IdentifyPlatform.TheForceLawsAreComparedByAic")
+    "Identify.RecoversTheSimulatedRobotsValvesOverTenSeeds:Calibrate.KeepsTheClosestFinishedRobotsAndTheSampleReproducesThem:IdentifyPlatform.RecoversTheSimulatedPlatformOverTenSeeds:IdentifyPlatform.TheForceLawsAreComparedByAic")
 set(SOFTANKLE_TSAN_SLOW_TESTS
     "Console.ASessionWhosePageNeverComesBackIsStopped:Console.ALostPage*:${SOFTANKLE_SANITIZER_SLOW_TESTS}:Identify.TheFilesLoad*:Identify.WhatTheLogs*")
 set(unfiltered "-${SOFTANKLE_REALTIME_TESTS}")

@@ -74,7 +74,7 @@ struct Derivative {
       tau[1] -= J(i, 1) * T;
       dx.z[i] = (e.hysteresis_band > 0.0) ? model::hysteresis_rate(e, x.z[i], kappa_dot) : 0.0;
     }
-    tau -= model::joint_friction_torque(e, x.qd);
+    tau += model::joint_friction_torque(e, x.qd);  // it opposes qd (model/friction.hpp): added, not subtracted
     dx.q = x.qd;
     dx.qd = model::forward_dynamics(r->body, x.q, x.qd, tau);
     return dx;

@@ -236,7 +236,7 @@ void Plant::reset(const Vec2& q0, double pretension_n) {
       st.force[i] = F;
       st.tension[i] = T;
     }
-    tau -= model::joint_friction_torque(e, x.qd);
+    tau += model::joint_friction_torque(e, x.qd);  // it opposes qd (model/friction.hpp): added, not subtracted
   } else {
     st.dz.setZero();
     st.force.setZero();

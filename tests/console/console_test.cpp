@@ -291,9 +291,25 @@ bool wait_for(httplib::Client& c, double s, Pred pred) {
   return false;
 }
 
-TEST(Console, ALostPagePausesTheSessionAnotherResumesItAndTheEstopAbortsIt) {
+// A session that the machine itself stalled before the test saw what it waits for: the supervisor stopped it, as it
+// must (a real-time loop without a real-time priority, on a 2-core machine that ctest -j2 keeps busy: CI saw a
+// comm-watchdog of 21 stale frames against the widest limit, 20).
+bool stalled_by_the_machine(const json& last) {
+  if (last.is_null() || last.value("status", "") != "aborted") return false;
+  const std::string rule = last.value("rule", "");
+  return rule == "comm-watchdog" || rule == "loop-overrun";
+}
+
+// One run of the lost-page test below; *stalled (and nothing more checked) when the machine stalled the session.
+void lost_page_run(bool* stalled) {
   Served s("127.0.0.1:0", 0.5);
   auto c = s.client();
+  const auto machine_stalled = [&] {
+    const json st = status(c);
+    *stalled = st["session"].is_null() && stalled_by_the_machine(st["last"]);
+    if (*stalled) std::fprintf(stderr, "the machine stalled the session (%s): once more\n", st["last"].dump().c_str());
+    return *stalled;
+  };
   ASSERT_EQ(post(c, "/api/patients", patient("P001"))->status, 201);
   std::jthread heart([&](const std::stop_token& stop) {  // joined however the test ends
     auto hc = s.client();
@@ -311,12 +327,15 @@ TEST(Console, ALostPagePausesTheSessionAnotherResumesItAndTheEstopAbortsIt) {
   ASSERT_TRUE(wait_for(c, 10, [](const json& j) { return j["robot_state"] == "moving"; })) << status(c).dump();
   // While the page beats, the session runs.
   std::this_thread::sleep_for(std::chrono::milliseconds(800));
+  if (machine_stalled()) return;
   EXPECT_EQ(status(c)["robot_state"], "moving");
   // The page goes: paused, on its path, with the reason.
   heart.request_stop();
   heart.join();
   const auto lost = std::chrono::steady_clock::now();
-  ASSERT_TRUE(wait_for(c, 3, [](const json& j) { return j["robot_state"] == "paused"; })) << status(c).dump();
+  ASSERT_TRUE(wait_for(c, 3, [](const json& j) { return j["robot_state"] == "paused" || j["session"].is_null(); }))
+      << status(c).dump();
+  if (machine_stalled()) return;
   const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - lost).count();
   EXPECT_GE(took, 0.3);  // not before the timeout
   EXPECT_EQ(status(c)["session"]["paused_reason"], "page-lost");
@@ -330,7 +349,9 @@ TEST(Console, ALostPagePausesTheSessionAnotherResumesItAndTheEstopAbortsIt) {
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
     }
   });
-  EXPECT_TRUE(wait_for(c, 3, [](const json& j) { return j["robot_state"] == "moving"; })) << status(c).dump();
+  EXPECT_TRUE(wait_for(c, 3, [](const json& j) { return j["robot_state"] == "moving" || j["session"].is_null(); }))
+      << status(c).dump();
+  if (machine_stalled()) return;
   // The e-stop: confirmed by the supervisor, and the session aborted by it.
   r = post(c, "/api/estop", json::object());
   ASSERT_EQ(r->status, 200);
@@ -350,13 +371,14 @@ TEST(Console, ALostPagePausesTheSessionAnotherResumesItAndTheEstopAbortsIt) {
   EXPECT_EQ(sessions[0].rule, "estop");
 }
 
-// A session that the machine itself stalled before the test saw what it waits for: the supervisor stopped it, as it
-// must (a real-time loop without a real-time priority, on a 2-core machine that ctest -j2 keeps busy: CI saw a
-// comm-watchdog of 21 stale frames against the widest limit, 20).
-bool stalled_by_the_machine(const json& last) {
-  if (last.is_null() || last.value("status", "") != "aborted") return false;
-  const std::string rule = last.value("rule", "");
-  return rule == "comm-watchdog" || rule == "loop-overrun";
+TEST(Console, ALostPagePausesTheSessionAnotherResumesItAndTheEstopAbortsIt) {
+  constexpr int kStallAttempts = 3;  // runs in all, when the machine stalls one
+  for (int attempt = 1; attempt <= kStallAttempts; ++attempt) {
+    bool stalled = false;
+    lost_page_run(&stalled);
+    if (!stalled || HasFatalFailure()) return;
+  }
+  ADD_FAILURE() << "the machine stalled the session in each of " << kStallAttempts << " runs";
 }
 
 TEST(Console, ASessionWhosePageNeverComesBackIsStopped) {

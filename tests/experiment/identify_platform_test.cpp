@@ -88,7 +88,7 @@ TEST(IdentifyPlatform, ThePredictorIsThePlantsPlatform) {
     const MechanicsModel truth = true_platform(path);
     const auto pred = predict_mechanics_angles(log, truth);
     {
-      // The fit integrates with one RK4 step per period (the plant takes two): the same angles to a few 1e-4 deg.
+      // The fit integrates with one RK4 step per period (the plant takes two): the same angles to 1e-5 deg.
       MechanicsModel one = truth;
       one.substeps = 1;
       const auto p1 = predict_mechanics_angles(log, one);
@@ -97,21 +97,24 @@ TEST(IdentifyPlatform, ThePredictorIsThePlantsPlatform) {
         for (std::size_t k = 0; k < log.size(); ++k) most = std::max(most, std::abs(p1[a][k] - pred[a][k]));
       }
       std::printf("%s: one step per period against two: %.2g deg at most\n", name, most);
-      EXPECT_LT(most, 2e-3) << name;
+      EXPECT_LT(most, 1e-5) << name;
     }
-    // Sample for sample the pitch (phi, the axis the protocols drive) is the plant's to 1e-4 deg except in the
-    // bursts of the platform's self-excited roll oscillation (theta, about 11 Hz), whose phase a prediction from the
-    // pressures cannot follow over a minute: the 0.1-s means that the fit compares stay within a few hundredths.
-    std::vector<double> e;
-    for (std::size_t k = 0; k < log.size(); ++k) e.push_back(std::abs(pred[1][k] - log.true_angle_deg[1][k]));
-    std::nth_element(e.begin(), e.begin() + static_cast<std::ptrdiff_t>(e.size() / 2), e.end());
-    const double median_phi = e[e.size() / 2];
+    // Sample for sample both angles are the plant's to 2e-4 deg (the median), and so are the 0.1-s means that the fit
+    // compares. (Before the joint's friction opposed the velocity, the plant's roll had a self-excited oscillation
+    // whose phase no prediction could follow, and the roll's means differed by up to 0.08 deg.)
+    std::vector<double> e[2];
+    for (std::size_t a = 0; a < 2; ++a) {
+      for (std::size_t k = 0; k < log.size(); ++k) e[a].push_back(std::abs(pred[a][k] - log.true_angle_deg[a][k]));
+      std::nth_element(e[a].begin(), e[a].begin() + static_cast<std::ptrdiff_t>(e[a].size() / 2), e[a].end());
+    }
+    const double median_theta = e[0][e[0].size() / 2], median_phi = e[1][e[1].size() / 2];
     const auto worst = worst_block_error(pred, log);
-    std::printf("%s: median |phi error| %.2g deg; worst 0.1-s mean error theta %.3g, phi %.3g deg\n", name, median_phi,
-                worst[0], worst[1]);
-    EXPECT_LT(median_phi, 1e-4) << name;
-    EXPECT_LT(worst[0], 0.1) << name;
-    EXPECT_LT(worst[1], 0.03) << name;
+    std::printf("%s: median |error| theta %.2g, phi %.2g deg; worst 0.1-s mean error theta %.3g, phi %.3g deg\n", name,
+                median_theta, median_phi, worst[0], worst[1]);
+    EXPECT_LT(median_theta, 2e-4) << name;
+    EXPECT_LT(median_phi, 2e-4) << name;
+    EXPECT_LT(worst[0], 1e-3) << name;
+    EXPECT_LT(worst[1], 1e-3) << name;
     // A wrong platform is visibly wrong: muscle 2 3 % stronger, or no hysteresis.
     MechanicsModel off = truth;
     off.robot.muscle_force_scale[1] *= 1.03;
@@ -132,19 +135,18 @@ TEST(IdentifyPlatform, ThePredictorIsThePlantsPlatform) {
 namespace softankle::experiment {
 namespace {
 
-// Two seeds (two robots: each its own muscle strengths, regulator offsets and noise), the roll and the friction
-// protocols fitted (their last 30 % held out), the weighed platform given. The estimates come within a few per cent
-// of the truth, but their 95 % intervals are narrower than those errors (docs/identification.md, "The platform's
-// fit": measured over 10 seeds, 26 of 90 intervals hold the truth): the test holds what is true, each estimate
-// within its stated relative error, and counts the intervals.
-TEST(IdentifyPlatform, RecoversTheSimulatedPlatformWithinItsStatedErrors) {
+// Ten seeds (ten robots: each its own muscle strengths, regulator offsets and noise), the roll and the friction
+// protocols fitted (their last 30 % held out), the weighed platform given: every identifiable parameter's truth is
+// inside its 95 % interval for at least 90 % of the parameters over the seeds (docs/identification.md, "The
+// platform's fit": 89 of 90), each estimate within its stated relative error, and the validation fit >= 90 %.
+TEST(IdentifyPlatform, RecoversTheSimulatedPlatformOverTenSeeds) {
   TempDir d("softankle-identify-platform");
   const std::vector<std::pair<std::string, double>> tolerance{
-      {"muscle_force_scale[0]", 0.10},    {"muscle_force_ratio[1]", 0.005}, {"muscle_force_ratio[2]", 0.005},
-      {"effects.hysteresis_band", 0.05},  {"effects.hysteresis_width", 0.10}, {"effects.pulley_mu", 0.05},
-      {"effects.joint_coulomb_nm[0]", 0.25}, {"effects.joint_coulomb_nm[1]", 0.25}, {"muscle.sarosi.d", 0.005}};
+      {"muscle_force_scale[0]", 0.06},    {"muscle_force_ratio[1]", 0.002}, {"muscle_force_ratio[2]", 0.002},
+      {"effects.hysteresis_band", 0.03},  {"effects.hysteresis_width", 0.04}, {"effects.pulley_mu", 0.03},
+      {"effects.joint_coulomb_nm[0]", 0.12}, {"effects.joint_coulomb_nm[1]", 0.12}, {"muscle.sarosi.d", 0.001}};
   int inside = 0, counted = 0;
-  for (std::uint64_t seed = 1; seed <= 2; ++seed) {
+  for (std::uint64_t seed = 1; seed <= 10; ++seed) {
     IdentifyRequest req;
     req.logs = {protocol_log(d, "roll-triangle", seed), protocol_log(d, "friction", seed)};
     req.model = "muscle,hysteresis,friction";
@@ -189,6 +191,7 @@ TEST(IdentifyPlatform, RecoversTheSimulatedPlatformWithinItsStatedErrors) {
     }
   }
   std::printf("the truth inside the 95 %% interval: %d of %d\n", inside, counted);
+  EXPECT_GE(10 * inside, 9 * counted) << inside << " of " << counted << " intervals hold the truth";
 }
 
 // The three force laws fitted to the same logs and compared by AIC: the simulated robot's own law (Sarosi's) wins.
@@ -198,8 +201,11 @@ TEST(IdentifyPlatform, TheForceLawsAreComparedByAic) {
   req.logs = {protocol_log(d, "roll-triangle", 4)};
   req.model = "muscle";
   req.law = "compare";
+  // The platform weighed, as docs/identification.md asks: with its mass alone (the robot file's centre of mass, 5 mm
+  // off), the common strength's interval is about as wide as its catalogue magnitude and it is held.
   const auto body = summary_of(req.logs[0])["truth"]["body"];
   req.mass_kg = body["mass_kg"].get<double>();
+  req.com_mm = Vec3(body["com_mm"][0].get<double>(), body["com_mm"][1].get<double>(), body["com_mm"][2].get<double>());
   const IdentifyResult r = identify(req);
   ASSERT_EQ(r.laws.size(), 3u);
   int chosen = 0;

@@ -89,6 +89,55 @@ TEST(Plant, FreeFrictionlessUnactuatedEnergyIsConservedOver10s) {
   EXPECT_GT(travelled, 5.0);  // it really moved
 }
 
+// The joint's friction takes energy out at every state: its power in the plant's own derivative (the difference of
+// the accelerations with and without it, through the mass matrix) is q_dot^T tau_f < 0, and it is the friction law's.
+TEST(Plant, TheJointsFrictionTakesEnergyOutAtEveryState) {
+  PlantConfig on = all_effects_with_subject();
+  PlantConfig off = on;
+  off.robot.effects.joint_friction = false;
+  Plant with(on), without(off);
+  with.reset(Vec2(0.05, -0.05), 60.0);
+  without.reset(Vec2(0.05, -0.05), 60.0);
+  Rng rng(5);
+  for (int n = 0; n < 200; ++n) {
+    PlantContinuous x = with.state().x;
+    x.q = Vec2(rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3));
+    // Slow as near rest (the smoothed Coulomb term's steep part) and fast.
+    const double speed = n % 2 == 0 ? 0.02 : 1.5;
+    x.qd = Vec2(rng.uniform(-speed, speed), rng.uniform(-speed, speed));
+    PlantInputs in;
+    in.target_pa = Vec3(2.5e5, 3.2e5, 2.8e5);
+    const Vec2 dqdd = with.derivative(x, in, 0.0).qd - without.derivative(x, in, 0.0).qd;
+    const double power = x.qd.dot(model::mass_matrix(with.body(), x.q) * dqdd);
+    const double law = x.qd.dot(model::joint_friction_torque(on.robot.effects, x.qd));
+    EXPECT_LT(power, 0.0) << "friction puts energy in at qd = " << x.qd.transpose();
+    EXPECT_NEAR(power, law, 1e-9 + 1e-6 * std::abs(law)) << n;
+  }
+}
+
+// At constant valve commands the platform comes to rest: no limit cycle. (With the joint's friction applied along the
+// velocity instead of against it, rest at low pressures was unstable: a 5-7 Hz roll oscillation of about 0.1 deg.)
+TEST(Plant, ConstantLowPressuresComeToRest) {
+  PlantConfig c;
+  c.robot = make_true_robot(model::RobotParams{}, model::TruthOffsets{}, 2);
+  Plant plant(c);
+  plant.reset();
+  ValveCommand cmd;
+  const double bar[3] = {1.1, 1.3, 1.3};
+  for (int i = 0; i < 3; ++i) cmd.voltage_v[i] = model::valve_voltage_from_pressure(c.robot.valve, bar[i] * 1e5);
+  const double dt = c.robot.integrator.control_period_s;
+  Vec2 lo = Vec2::Constant(1e9), hi = Vec2::Constant(-1e9);
+  for (int k = 0; k < static_cast<int>(9.0 / dt); ++k) {
+    plant.step(cmd);
+    if (k * dt < 3.0) continue;  // the approach to the rest
+    lo = lo.cwiseMin(plant.state().x.q);
+    hi = hi.cwiseMax(plant.state().x.q);
+  }
+  const Vec2 swing_deg = (hi - lo) * (180.0 / 3.14159265358979323846);
+  EXPECT_LT(swing_deg.maxCoeff(), 1e-3) << "peak to peak over 3-9 s: theta " << swing_deg[0] << " deg, phi "
+                                        << swing_deg[1] << " deg";
+}
+
 TEST(Plant, Rk4AgreesWithAdaptiveReference) {
   PlantConfig c = all_effects_with_subject();
   Plant plant(c);
@@ -312,7 +361,7 @@ TEST(Plant, FusedDerivativeEqualsTheModelFunctions) {
     const Vec3 a = s.ankle_offset;
     const Vec3 f = -s.tissue_stiffness_n_per_m * (model::rotation(x.q) * a - a) -
                    s.tissue_damping_ns_per_m * (model::point_jacobian(x.q, a) * x.qd);
-    const Vec2 tau = model::wire_torque(J, T) - model::joint_friction_torque(rp.effects, x.qd) +
+    const Vec2 tau = model::wire_torque(J, T) + model::joint_friction_torque(rp.effects, x.qd) +
                      model::passive_torque(s.impedance, s.rom, x.q, x.qd) + in.profile_torque +
                      model::point_force_torque(x.q, a, f) +
                      model::point_force_torque(x.q, plant.state().external.point_moving,
