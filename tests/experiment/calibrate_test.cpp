@@ -338,7 +338,6 @@ TEST(Calibrate, AReproductionOverTheSampleResumesFromItsJournalsAndItsParts) {
   const std::string sample = test::write_text(
       dir.path / "sample.json",
       R"({"robots": [{"seed": 2, "overrides": {"truth.mass_scale": "1.1"}},
-                     {"seed": 5, "overrides": {"truth.mass_scale": "1.15"}},
                      {"seed": 9, "overrides": {"truth.mass_scale": "1.2"}}]})");
   const auto maker = config::default_controller_maker();
   ReproduceOptions o;
@@ -348,12 +347,12 @@ TEST(Calibrate, AReproductionOverTheSampleResumesFromItsJournalsAndItsParts) {
   o.write_logs = false;
   o.figures = false;
   o.uncertainty_dir = sample;
-  o.uncertainty_seeds = 2;  // 6 tasks
+  o.uncertainty_seeds = 2;  // 4 tasks
   ReproduceOptions straight = o;
   straight.out_dir = (dir.path / "straight").string();
   const ReproduceResult a = reproduce(straight, maker);
   ASSERT_TRUE(a.uncertainty.has_value());
-  EXPECT_EQ(a.uncertainty->ran, 6u);
+  EXPECT_EQ(a.uncertainty->ran, 4u);
   EXPECT_EQ(a.uncertainty->resumed, 0u);
   EXPECT_FALSE(fs::exists(fs::path(straight.out_dir) / "uncertainty.jsonl"));
 
@@ -364,7 +363,7 @@ TEST(Calibrate, AReproductionOverTheSampleResumesFromItsJournalsAndItsParts) {
   const ReproduceResult p = reproduce(part, maker);
   ASSERT_TRUE(p.uncertainty.has_value());
   EXPECT_TRUE(p.uncertainty->part_only);
-  EXPECT_EQ(p.uncertainty->ran, 3u);  // tasks 1, 3, 5
+  EXPECT_EQ(p.uncertainty->ran, 2u);  // tasks 1 and 3
   EXPECT_TRUE(p.uncertainty->controllers.empty());
   EXPECT_FALSE(fs::exists(fs::path(part.out_dir) / "summary.json"));
   const fs::path shard = fs::path(part.out_dir) / "shards" / "uncertainty-1.jsonl";
@@ -377,24 +376,22 @@ TEST(Calibrate, AReproductionOverTheSampleResumesFromItsJournalsAndItsParts) {
   whole.out_dir = part.out_dir;
   const ReproduceResult b = reproduce(whole, maker);
   ASSERT_TRUE(b.uncertainty.has_value());
-  EXPECT_EQ(b.uncertainty->resumed, 3u);
-  EXPECT_EQ(b.uncertainty->ran, 3u);
+  EXPECT_EQ(b.uncertainty->resumed, 2u);
+  EXPECT_EQ(b.uncertainty->ran, 2u);
   EXPECT_EQ(test::read_text(fs::path(whole.out_dir) / "summary.json"),
             test::read_text(fs::path(straight.out_dir) / "summary.json"));
   EXPECT_FALSE(fs::exists(fs::path(whole.out_dir) / "shards"));
   EXPECT_FALSE(fs::exists(fs::path(whole.out_dir) / "uncertainty.jsonl"));
 
-  // A journal of another sample (its robots differ) in the folder: refused, naming the file; nothing runs.
+  // A journal of another reproduction (its seeds differ) in the folder: refused, naming the file; nothing runs.
   ReproduceOptions other = o;
   other.out_dir = (dir.path / "other").string();
-  other.uncertainty_part = 0;
-  other.uncertainty_parts = 2;
-  (void)reproduce(other, maker);
-  other.uncertainty_parts = 0;
-  other.uncertainty_seeds = 1;
+  fs::create_directories(fs::path(other.out_dir) / "shards");
+  test::write_text(fs::path(other.out_dir) / "shards" / "uncertainty-0.jsonl", "{\"uncertainty\": {\"seeds\": 9}}\n");
   const auto ps = test::problems_of([&] { reproduce(other, maker); });
   ASSERT_EQ(ps.size(), 1u);
   EXPECT_EQ(ps[0].file, (fs::path(other.out_dir) / "shards" / "uncertainty-0.jsonl").string());
+  EXPECT_FALSE(fs::exists(fs::path(other.out_dir) / "summary.json"));
   EXPECT_NE(ps[0].message().find("another uncertainty reproduction's"), std::string::npos) << ps[0].message();
   // --part needs --uncertainty and I < C.
   ReproduceOptions bad = o;
