@@ -332,7 +332,7 @@ TEST(Calibrate, KeepsTheClosestFinishedRobotsAndTheSampleReproducesThem) {
 
 // reproduce --uncertainty as tasks of a journal (robot x seed): an array task's part writes only its shard; a whole
 // run takes the parts' tasks (a last line cut short by a kill left out), runs the others and gives the summary of an
-// uninterrupted run byte for byte, then removes the journals; a journal of another sample is refused, naming it.
+// uninterrupted run byte for byte, then removes the journals; a journal of other options is refused, naming it.
 TEST(Calibrate, AReproductionOverTheSampleResumesFromItsJournalsAndItsParts) {
   TempDir dir("softankle-uncertainty");
   const std::string sample = test::write_text(
