@@ -48,7 +48,7 @@ std::vector<FitParameter> parameter_info() {
   }
   p.push_back({"valve.pressure_at_max_bar", "bar", 4.0, 15.0, 9.0, 1e-6, -1, false, ""});
   p.push_back({"valve.linearity_fs", "-", -0.05, 0.05, 0.01, 1e-8, -1, false, ""});
-  p.push_back({"valve.hysteresis_fs", "-", -0.05, 0.05, 0.005, 1e-8, -1, false, ""});
+  p.push_back({"valve.hysteresis_fs", "-", 0.0, 0.05, 0.005, 1e-8, -1, false, ""});  // the play's width
   for (int i = 0; i < 3; ++i) {
     p.push_back({fmt::format("valve.repeat_offset_fs[{}]", i), "-", -0.05, 0.05, 0.005, 1e-8, i, false, ""});  // its valve only
   }
@@ -100,8 +100,7 @@ void predict_one(const ValveLog& log, const ValveModel& m, int valve, std::size_
   double p = n0 > 0 ? std::max(0.0, p0 / static_cast<double>(n0)) * 1e5 : 0.0;
   model::DelayLine delay;
   delay.reset(p);
-  double last = p;
-  int direction = 1;
+  double play = p;  // as the plant starts its regulators: settled at the starting pressure
   const double period = log.period_s;
   const int n = std::max(1, m.substeps);
   const double h = period / n;
@@ -110,9 +109,8 @@ void predict_one(const ValveLog& log, const ValveModel& m, int valve, std::size_
     double pc = 0.0;
     if (log.vent[k] == 0 && std::isfinite(log.voltage_v[iv][k])) {
       pc = model::valve_pressure_from_voltage(v, log.voltage_v[iv][k]);
-      if (m.accuracy) pc = model::valve_regulated_command(v, pc, m.repeat_offset_fs[valve], last, &direction);
+      if (m.accuracy) pc = model::valve_regulated_command(v, pc, m.repeat_offset_fs[valve], &play);
     }
-    last = pc;  // as the plant keeps it: the regulated command, after the errors
     delay.push(pc);
     for (int s = 0; s < n; ++s) {
       const double d = std::max(0.0, model::valve_dead_time(v, p) / period - static_cast<double>(s) / n);
@@ -298,9 +296,9 @@ void identify_valve(const IdentifyRequest& req, const model::RobotParams& robot,
     x = std::clamp(x, info[static_cast<std::size_t>(k)].lo, info[static_cast<std::size_t>(k)].hi);
   }
   // The regulators' offsets start from the plateaus (a command held for 0.6 s: the pressure has settled): the mean of
-  // measured minus commanded pressure, less the catalogue bow, per valve. A start near them keeps the fit away from
-  // the other side of a hysteresis direction's switch (model::valve_regulated_command: a constant command takes the
-  // direction of its own error, so the cost jumps where an error changes sign).
+  // measured minus commanded pressure, less the catalogue bow, per valve. A start near them puts the fit on the
+  // right side of each plateau's hysteresis (model::valve_regulated_command's play: a plateau approached from below
+  // sits half a band under its command, from above half a band over it) from its first iteration.
   for (int i = 0; i < 3; ++i) {
     double sum = 0.0;
     std::size_t count = 0;

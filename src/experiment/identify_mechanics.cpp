@@ -310,10 +310,13 @@ std::vector<std::optional<double>> read_mechanics_truth(const std::vector<Mechan
 }
 
 // The pressure monitors' noise (0.005 bar on the simulated robot, as the catalogue's monitors) drives the predicted
-// platform as a force noise of a newton or two per muscle: it is filtered by a centred moving mean over 21 rows
-// (21 ms at 1 kHz), far shorter than the regulated pressure's own response (a lag of 40-130 ms).
+// platform as a force noise of a newton or two per muscle, and a noisy input biases the fit (the prediction's own
+// noise grows with the muscles' strengths, so least squares pulls them down; unfiltered, muscle 1's strength comes
+// out 21 % low on seed 5). It is filtered by a centred moving mean of +-75 ms (151 rows at 1 kHz): at the
+// regulators' hysteresis, where a triangle's pressure rests for half a second at each turn, +-50 ms left muscle 1's
+// strength 6 % low and +-100 ms rounded the turns enough to bias the capstans' friction (docs/identification.md).
 void smooth_pressures(MechanicsLog* log) {
-  const auto half = static_cast<std::size_t>(std::lround(0.050 / log->period_s));
+  const auto half = static_cast<std::size_t>(std::lround(0.075 / log->period_s));
   for (auto& p : log->pressure_bar) {
     const std::size_t n = p.size();
     std::vector<double> sum(n + 1, 0.0);

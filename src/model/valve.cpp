@@ -52,26 +52,41 @@ void DelayLine::push(double value) noexcept {
 
 double valve_full_scale(const ValveParams& v) noexcept { return v.pressure_at_max_pa; }
 
+namespace {
+
+// The regulator's errors at the clamped command pc other than the hysteresis: the linearity's bow and the offset.
+double bow_and_offset(const ValveParams& v, double pc, double fs, double repeat_offset_fs) noexcept {
+  const double lin = v.linearity_fs * fs * sin_inline(kPi * pc / fs);
+  const double rmax = std::abs(v.repeatability_fs);
+  const double r = std::isnan(repeat_offset_fs) ? 0.0 : std::clamp(repeat_offset_fs, -rmax, rmax);
+  return lin + r * fs;
+}
+
+}  // namespace
+
 double valve_accuracy_error(const ValveParams& v, double commanded_pa, double repeat_offset_fs,
                             int direction) noexcept {
   if (std::isnan(commanded_pa)) return kNaN;
   const double fs = valve_full_scale(v);
   if (!(fs > 0.0)) return commanded_pa;
   const double pc = std::clamp(commanded_pa, 0.0, fs);
-  const double lin = v.linearity_fs * fs * sin_inline(kPi * pc / fs);
-  const double rmax = std::abs(v.repeatability_fs);
-  const double r = std::isnan(repeat_offset_fs) ? 0.0 : std::clamp(repeat_offset_fs, -rmax, rmax);
   const double dir = direction > 0 ? 1.0 : (direction < 0 ? -1.0 : 0.0);
   const double hyst = -dir * 0.5 * v.hysteresis_fs * fs;
-  const double p = pc + lin + r * fs + hyst;
+  const double p = pc + bow_and_offset(v, pc, fs, repeat_offset_fs) + hyst;
   return p > 0.0 ? p : 0.0;
 }
 
 double valve_regulated_command(const ValveParams& v, double commanded_pa, double repeat_offset_fs,
-                               double last_command_pa, int* direction) noexcept {
-  if (commanded_pa > last_command_pa) *direction = 1;
-  if (commanded_pa < last_command_pa) *direction = -1;
-  return valve_accuracy_error(v, commanded_pa, repeat_offset_fs, *direction);
+                               double* play_pa) noexcept {
+  if (std::isnan(commanded_pa)) return kNaN;
+  const double fs = valve_full_scale(v);
+  if (!(fs > 0.0)) return commanded_pa;
+  const double pc = std::clamp(commanded_pa, 0.0, fs);
+  const double half = 0.5 * std::abs(v.hysteresis_fs) * fs;
+  const double y = std::isfinite(*play_pa) ? std::clamp(*play_pa, pc - half, pc + half) : pc;
+  *play_pa = y;
+  const double p = y + bow_and_offset(v, pc, fs, repeat_offset_fs);
+  return p > 0.0 ? p : 0.0;
 }
 
 }  // namespace softankle::model

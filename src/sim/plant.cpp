@@ -193,6 +193,7 @@ void Plant::reset(const Vec2& q0, double pretension_n) {
     state_.x.pressure_pa[i] = p;
     state_.delay[iu].reset(p);
     state_.last_command_pa[i] = p;
+    state_.valve_play_pa[i] = p;  // the regulator settled at the starting pressure
   }
   Rng rng(Rng::derive(cfg_.seed, 0x76616c7665ull));  // "valve"
   for (int i = 0; i < 3; ++i) state_.repeat_offset_fs[i] = rp.valve.repeatability_fs * rng.uniform(-1.0, 1.0);
@@ -326,8 +327,7 @@ void Plant::step(const ValveCommand& cmd) noexcept {
     } else if (!cmd.vent && std::isfinite(cmd.voltage_v[i])) {
       pc = model::valve_pressure_from_voltage(rp.valve, cmd.voltage_v[i]);
       if (rp.effects.valve_accuracy) {
-        pc = model::valve_regulated_command(rp.valve, pc, state_.repeat_offset_fs[i], state_.last_command_pa[i],
-                                            &state_.valve_direction[iu]);
+        pc = model::valve_regulated_command(rp.valve, pc, state_.repeat_offset_fs[i], &state_.valve_play_pa[i]);
       }
     }
     if (!state_.faults.valve_stuck[iu]) state_.last_command_pa[i] = pc;

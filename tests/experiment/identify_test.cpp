@@ -91,11 +91,11 @@ TEST(Identify, RecoversTheSimulatedRobotsValvesOverTenSeeds) {
     ASSERT_TRUE(r.has_truth);
     EXPECT_GE(r.min_fit_pct, 90.0) << "seed " << seed;
     EXPECT_EQ(r.validation.size(), 6u);
-    // The residuals are the sensors' noise (0.005 bar), except where the simulated regulator's hysteresis direction
-    // chatters on a plateau (model::valve_regulated_command's known defect: seed 2's 1.5-bar plateau of valve 2,
-    // 0.0062 bar), which no parameter near the truth reproduces sample for sample.
+    // The residuals are the sensors' noise (0.005 bar) on every seed: the regulators' hysteresis is a play, so no
+    // plateau drifts (seed 2's valve 2 at 1.5 bar did, by 0.0062 bar, while the direction came from the pressure after
+    // its errors).
     EXPECT_GT(r.residual_sigma, 0.0048) << "seed " << seed;
-    EXPECT_LT(r.residual_sigma, seed == 2 ? 0.0065 : 0.0052) << "seed " << seed;
+    EXPECT_LT(r.residual_sigma, 0.0052) << "seed " << seed;
     for (const auto& p : r.parameters) {
       if (!p.identifiable) continue;
       ASSERT_TRUE(p.truth.has_value()) << p.name;

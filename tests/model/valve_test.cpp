@@ -305,5 +305,78 @@ TEST(ValveAccuracy, HysteresisBandDependsOnDirection) {
   EXPECT_GE(valve_accuracy_error(v, 0.0, -0.005, +1), 0.0);  // never below vacuum gauge zero
 }
 
+// The regulator's hysteresis as the plant runs it: a play of the band's width on the command.
+TEST(ValveAccuracy, AMonotonicCommandRunsTheMajorLoop) {
+  const ValveParams v;
+  const double fs = valve_full_scale(v);
+  const double band = v.hysteresis_fs * fs;
+  double play = 1e5;
+  // Rising from 1 bar: once the command is half a band above where the play started, the regulated pressure is
+  // valve_accuracy_error's rising branch, and falling from the top its falling branch.
+  for (double p = 1e5; p <= 6e5; p += 1e3) {
+    const double out = valve_regulated_command(v, p, 0.001, &play);
+    if (p >= 1e5 + 0.5 * band) {
+      EXPECT_NEAR(out, valve_accuracy_error(v, p, 0.001, +1), 1e-6) << p;
+    }
+  }
+  for (double p = 6e5; p >= 1e5; p -= 1e3) {
+    const double out = valve_regulated_command(v, p, 0.001, &play);
+    if (p <= 6e5 - band) {
+      EXPECT_NEAR(out, valve_accuracy_error(v, p, 0.001, -1), 1e-6) << p;
+    }
+  }
+}
+
+TEST(ValveAccuracy, ACommandThatTurnsBackWithinTheBandMovesNothing) {
+  const ValveParams v;
+  const double fs = valve_full_scale(v);
+  const double band = v.hysteresis_fs * fs;
+  double play = 2e5;
+  for (double p = 2e5; p <= 3e5; p += 1e3) valve_regulated_command(v, p, 0.0, &play);  // rising to 3 bar
+  const double held = valve_regulated_command(v, 3e5, 0.0, &play);
+  // A reversal by less than the band (and back): the play does not move; what changes is the bow at the command
+  // only (its slope is linearity_fs pi, under 0.03 of the command's step).
+  for (double dp : {-0.2 * band, -0.6 * band, -0.9 * band, -0.3 * band, 0.0}) {
+    const double out = valve_regulated_command(v, 3e5 + dp, 0.0, &play);
+    EXPECT_NEAR(out, held, 0.03 * std::abs(dp) + 1e-6) << dp;
+  }
+  // Beyond the band the pressure follows the falling branch.
+  const double below = valve_regulated_command(v, 3e5 - 1.5 * band, 0.0, &play);
+  EXPECT_NEAR(below, valve_accuracy_error(v, 3e5 - 1.5 * band, 0.0, -1), 1e-6);
+  EXPECT_LT(below, held - 0.4 * band);
+}
+
+TEST(ValveAccuracy, AConstantCommandHoldsTheSideItCameFromAndNeverDrifts) {
+  // The defect this replaces took the direction from the command against the last pressure after its errors, so a
+  // constant command took the direction of its own error and, near half the band, chattered from one period to
+  // the next. Held for 5000 periods from either side, the regulated pressure is one value, and the two sides
+  // differ by the band.
+  const ValveParams v;
+  const double fs = valve_full_scale(v);
+  for (double offset : {-0.004, -0.0025, 0.0, 0.0025, 0.004}) {
+    double from_below = 1e5, from_above = 5e5;
+    valve_regulated_command(v, 1e5, offset, &from_below);
+    valve_regulated_command(v, 5e5, offset, &from_above);
+    const double lo = valve_regulated_command(v, 3e5, offset, &from_below);
+    const double hi = valve_regulated_command(v, 3e5, offset, &from_above);
+    for (int k = 0; k < 5000; ++k) {
+      ASSERT_EQ(valve_regulated_command(v, 3e5, offset, &from_below), lo) << offset << " period " << k;
+      ASSERT_EQ(valve_regulated_command(v, 3e5, offset, &from_above), hi) << offset << " period " << k;
+    }
+    EXPECT_NEAR(hi - lo, v.hysteresis_fs * fs, 1e-6) << offset;
+  }
+}
+
+TEST(ValveAccuracy, ANanCommandLeavesThePlayWhereItWas) {
+  const ValveParams v;
+  double play = 2.5e5;
+  EXPECT_TRUE(std::isnan(valve_regulated_command(v, std::numeric_limits<double>::quiet_NaN(), 0.0, &play)));
+  EXPECT_EQ(play, 2.5e5);
+  // A play given as NaN starts at the command (no band error on the first call).
+  play = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_NEAR(valve_regulated_command(v, 2e5, 0.0, &play), valve_accuracy_error(v, 2e5, 0.0, 0), 1e-6);
+  EXPECT_EQ(play, 2e5);
+}
+
 }  // namespace
 }  // namespace softankle::model

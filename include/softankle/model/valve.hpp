@@ -97,12 +97,16 @@ double valve_accuracy_error(const ValveParams& v, double commanded_pa, double re
                             int direction) noexcept;
 
 /// What the plant's regulator regulates to for a command `commanded_pa` (plant only; `softankle identify` predicts
-/// with the same): the hysteresis direction is set by the command against `last_command_pa`, the last pressure the
-/// plant regulated to, after its errors (rising +1, falling -1, kept when equal), then valve_accuracy_error with it.
-/// A known defect (docs/identification.md, "The regulator's hysteresis direction"): comparing with the value after
-/// the errors, a constant command takes the direction of its own error (|error| > half the band) instead of the one
-/// it was approached from, and where the error is near half the band the direction chatters. Updates *direction.
+/// with the same). The hysteresis is a play (backlash) of width hysteresis_fs FS on the command: `*play_pa` is the
+/// play's output, which stays where it is while the command moves within half the band of it and is dragged along
+/// at half the band behind it otherwise,
+///   y = clamp(y_prev, p_c - hysteresis_fs FS / 2, p_c + hysteresis_fs FS / 2),
+/// and the regulator regulates to valve_accuracy_error's pressure with y in place of p_c - sgn(direction) band / 2:
+/// on a monotonic command the same as valve_accuracy_error with the command's direction (the major loop); a command
+/// that turns back moves the pressure only once it has crossed the band (the minor loops), and a constant command
+/// holds whatever side it came from. |hysteresis_fs| is the band. Updates *play_pa (not on a NaN command); start it
+/// at the regulator's settled command (the plant: the starting pressure).
 double valve_regulated_command(const ValveParams& v, double commanded_pa, double repeat_offset_fs,
-                               double last_command_pa, int* direction) noexcept;
+                               double* play_pa) noexcept;
 
 }  // namespace softankle::model

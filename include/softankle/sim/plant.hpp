@@ -47,9 +47,9 @@ struct PlantState {
   std::uint64_t step = 0;
   PlantContinuous x;
   std::array<model::DelayLine, 3> delay;      ///< commanded pressure history of each valve
-  Vec3 last_command_pa = Vec3::Zero();        ///< the last pressure command (for stuck valves, direction)
+  Vec3 last_command_pa = Vec3::Zero();        ///< the last regulated pressure (what a stuck valve holds)
   Vec3 repeat_offset_fs = Vec3::Zero();       ///< seeded valve repeatability offsets
-  std::array<int, 3> valve_direction{1, 1, 1};
+  Vec3 valve_play_pa = Vec3::Zero();          ///< each regulator's hysteresis play (model::valve_regulated_command)
   SensorState sensors;
   ActuatorFaults faults;
   ExternalForce external;
