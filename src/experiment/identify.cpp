@@ -110,6 +110,8 @@ void predict_one(const ValveLog& log, const ValveModel& m, int valve, std::size_
     if (log.vent[k] == 0 && std::isfinite(log.voltage_v[iv][k])) {
       pc = model::valve_pressure_from_voltage(v, log.voltage_v[iv][k]);
       if (m.accuracy) pc = model::valve_regulated_command(v, pc, m.repeat_offset_fs[valve], &play);
+    } else if (m.accuracy) {
+      model::valve_regulated_command(v, 0.0, m.repeat_offset_fs[valve], &play);  // vented: as the plant's regulator
     }
     delay.push(pc);
     for (int s = 0; s < n; ++s) {

@@ -329,6 +329,10 @@ void Plant::step(const ValveCommand& cmd) noexcept {
       if (rp.effects.valve_accuracy) {
         pc = model::valve_regulated_command(rp.valve, pc, state_.repeat_offset_fs[i], &state_.valve_play_pa[i]);
       }
+    } else if (rp.effects.valve_accuracy) {
+      // Vented (or a NaN voltage): the regulator exhausts, and its play comes down with its command to zero, so the
+      // next command rises from there.
+      model::valve_regulated_command(rp.valve, 0.0, state_.repeat_offset_fs[i], &state_.valve_play_pa[i]);
     }
     if (!state_.faults.valve_stuck[iu]) state_.last_command_pa[i] = pc;
     state_.delay[iu].push(pc);

@@ -325,6 +325,30 @@ TEST(Plant, NanCommandIsTreatedAsVent) {
   EXPECT_LT(plant.state().x.pressure_pa[1], 2e4);
 }
 
+// A vented regulator's play comes down with it: the command after a vent rises from zero, so it regulates on the
+// rising side of the band (half a band under the command), as a fresh regulator would, not on the falling side
+// where the play stood before the vent.
+TEST(Plant, ACommandAfterAVentRisesFromZero) {
+  PlantConfig c = all_effects_with_subject();
+  c.robot.valve.repeatability_fs = 0.0;  // the regulated pressure is the command, the bow and the play
+  Plant plant(c);
+  const auto& v = plant.config().robot.valve;
+  const double band = v.hysteresis_fs * model::valve_full_scale(v);
+  ValveCommand cmd = hold_command(plant);
+  for (int k = 0; k < 100; ++k) plant.step(cmd);  // the play stands at the starting pressures
+  ValveCommand vent = cmd;
+  vent.vent = true;
+  for (int k = 0; k < 50; ++k) plant.step(vent);
+  EXPECT_EQ(plant.state().last_command_pa[0], 0.0);
+  const double p1 = 1.2e5;  // below muscle 1's starting pressure
+  ValveCommand again = cmd;
+  again.voltage_v[0] = model::valve_voltage_from_pressure(v, p1);
+  plant.step(again);
+  const double pc = model::valve_pressure_from_voltage(v, again.voltage_v[0]);
+  EXPECT_NEAR(plant.state().last_command_pa[0], model::valve_accuracy_error(v, pc, 0.0, +1), 1e-6);
+  EXPECT_LT(plant.state().last_command_pa[0], model::valve_accuracy_error(v, pc, 0.0, 0) - 0.4 * band);
+}
+
 TEST(Plant, FusedDerivativeEqualsTheModelFunctions) {
   // The plant's derivative (trigonometry computed once) against the same physics assembled from the model
   // library's functions, at random states with a subject, an external force and every effect on.
