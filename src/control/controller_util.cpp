@@ -71,22 +71,10 @@ bool hold_on_nonfinite(const Measurements& meas, const Reference& ref, double h,
 }
 
 void pose_model(const model::RobotParams& m, const Vec2& q, const Vec2& qd, PoseModel* out) noexcept {
-  const double ct = std::cos(q[0]), st = std::sin(q[0]);
-  const double cp = std::cos(q[1]), sp = std::sin(q[1]);
-  Mat3 R, dRt, dRp;
-  R << cp, sp * st, sp * ct, 0.0, ct, -st, -sp, cp * st, cp * ct;
-  dRt << 0.0, sp * ct, -sp * st, 0.0, -st, -ct, 0.0, cp * ct, -cp * st;
-  dRp << -sp, cp * st, cp * ct, 0.0, 0.0, 0.0, -cp, -sp * st, -sp * ct;
+  const model::PoseTrig pose(q);
   // Wire Jacobian J_ij = u_i^T (dR/dq_j) b'_i, u_i the unit wire direction.
-  const model::Geometry& g = m.geometry;
-  for (int i = 0; i < 3; ++i) {
-    const auto iu = static_cast<std::size_t>(i);
-    const Vec3& b = g.b_moving[iu];
-    const Vec3 L = R * b + g.P - g.B_fixed[iu];
-    const Vec3 u = L / L.norm();
-    out->J(i, 0) = u.dot(dRt * b);
-    out->J(i, 1) = u.dot(dRp * b);
-  }
+  model::wire_lengths_and_jacobian(m.geometry, pose, nullptr, &out->J);
+  const double ct = pose.ct, st = pose.st;
   // M = E^T I E, E = [[1, 0], [0, ct], [0, -st]]; dM/dtheta = dE^T I E + E^T I dE, dE = [[0, 0], [0, -st], [0, -ct]].
   Eigen::Matrix<double, 3, 2> E, dE;
   E << 1.0, 0.0, 0.0, ct, 0.0, -st;
@@ -98,8 +86,8 @@ void pose_model(const model::RobotParams& m, const Vec2& q, const Vec2& qd, Pose
   const Mat2 C = model::coriolis_from_mass_derivative(D, qd);  // M depends on theta only
   // G = dV/dq, V = -m g^T R r'_c with g = [0, 0, -9.81]: G_j = m 9.81 (dR/dq_j r'_c)_z.
   const double mg = m.body.mass_kg * kGravity;
-  const Vec3& c_m = m.body.com;
-  const Vec2 G(mg * dRt.row(2).dot(c_m), mg * dRp.row(2).dot(c_m));
+  const model::PoseTrig::Rotated rc = pose.rotate(m.body.com);
+  const Vec2 G(mg * rc.dRt_b.z(), mg * rc.dRp_b.z());
   out->c_qd_plus_g = C * qd + G;
 }
 

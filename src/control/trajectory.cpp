@@ -1,5 +1,6 @@
 #include "softankle/control/trajectory.hpp"
 
+#include "softankle/core/fastmath.hpp"
 #include "trajectory_checks.hpp"
 
 #include <fmt/format.h>
@@ -306,8 +307,8 @@ Reference Trajectory::evaluate_window(double tau) const noexcept {
     case TrajectoryKind::kCircumduction:
       for (int i = 0; i < 2; ++i) {
         const double arg = omega_[i] * tau + phase_[i];
-        const double s = std::sin(arg);
-        const double c = std::cos(arg);
+        double s = 0.0, c = 0.0;
+        sincos_inline(arg, &s, &c);  // the path is evaluated several times a period (controller, patient, record)
         r.q[i] = offset_[i] + amp_[i] * s;
         r.qd[i] = amp_[i] * omega_[i] * c;
         r.qdd[i] = -amp_[i] * omega_[i] * omega_[i] * s;

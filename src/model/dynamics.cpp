@@ -9,10 +9,11 @@ namespace softankle::model {
 
 namespace {
 Eigen::Matrix<double, 3, 2> dE_dtheta(const Vec2& q) {
+  const PoseTrig c(q);  // the sines of every kinematic function (kinematics.hpp)
   Eigen::Matrix<double, 3, 2> dE;
   dE << 0.0, 0.0,  //
-      0.0, -std::sin(q[0]),  //
-      0.0, -std::cos(q[0]);
+      0.0, -c.st,  //
+      0.0, -c.ct;
   return dE;
 }
 const Vec3 kG(0.0, 0.0, -kGravity);

@@ -10,20 +10,10 @@
 namespace softankle::model {
 
 namespace {
-// R(θ, φ) = R_y(φ) R_x(θ) and its two partial derivatives, from the four sines and cosines (evaluated once by the
-// caller).
-struct Trig {
-  double ct, st, cp, sp;
-  explicit Trig(const Vec2& q) : ct(std::cos(q[0])), st(std::sin(q[0])), cp(std::cos(q[1])), sp(std::sin(q[1])) {}
-};
+// R(θ, φ) = R_y(φ) R_x(θ) and its two partial derivatives as matrices, from PoseTrig's sines and cosines.
+using Trig = PoseTrig;
 
-inline Mat3 rotation_of(const Trig& c) {
-  Mat3 R;
-  R << c.cp, c.sp * c.st, c.sp * c.ct,  //
-      0.0, c.ct, -c.st,                 //
-      -c.sp, c.cp * c.st, c.cp * c.ct;
-  return R;
-}
+inline Mat3 rotation_of(const Trig& c) { return c.matrix(); }
 
 inline Mat3 d_rotation_d_theta(const Trig& c) {
   Mat3 d;
@@ -51,30 +41,16 @@ void rotation_derivatives(const Vec2& q, Mat3* dR_dtheta, Mat3* dR_dphi) {
 }
 
 Eigen::Matrix<double, 3, 2> angular_velocity_map(const Vec2& q) {
+  const Trig c(q);
   Eigen::Matrix<double, 3, 2> E;
   E << 1.0, 0.0,  //
-      0.0, std::cos(q[0]),  //
-      0.0, -std::sin(q[0]);
+      0.0, c.ct,  //
+      0.0, -c.st;
   return E;
 }
 
 void wire_lengths_and_jacobian(const Geometry& g, const Vec2& q, Vec3* lengths, Mat32* jacobian) {
-  // R and its derivatives from one evaluation of the four functions.
-  const Trig c(q);
-  const Mat3 R = rotation_of(c);
-  const Mat3 dRt = d_rotation_d_theta(c);
-  const Mat3 dRp = d_rotation_d_phi(c);
-  for (int i = 0; i < 3; ++i) {
-    const auto& b = g.b_moving[static_cast<std::size_t>(i)];
-    const Vec3 L = R * b + g.P - g.B_fixed[static_cast<std::size_t>(i)];
-    const double l = L.norm();
-    if (lengths != nullptr) (*lengths)[i] = l;
-    if (jacobian != nullptr) {
-      const Vec3 u = L / l;
-      (*jacobian)(i, 0) = u.dot(dRt * b);
-      (*jacobian)(i, 1) = u.dot(dRp * b);
-    }
-  }
+  wire_lengths_and_jacobian(g, PoseTrig(q), lengths, jacobian);
 }
 
 Vec3 wire_lengths(const Geometry& g, const Vec2& q) {

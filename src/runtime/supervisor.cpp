@@ -6,6 +6,7 @@
 #include <stdexcept>
 
 #include "softankle/control/allocation.hpp"
+#include "softankle/core/fastmath.hpp"
 #include "softankle/model/kinematics.hpp"
 #include "softankle/model/muscle.hpp"
 #include "softankle/runtime/supervisor_rules.hpp"
@@ -204,7 +205,7 @@ void Supervisor::update_valve_model(const Vec3& voltage, bool vent, double dt) n
     const double delayed = delay_[iu].delayed(model::valve_dead_time(v, p_model_[i]) / cfg_.period_s);
     const double target = model::valve_target_pressure(v, delayed, v.supply_pressure_pa);
     const double tau = model::valve_time_constant(v, p_model_[i]);
-    const double a = tau > 0.0 ? std::exp(-dt / tau) : 0.0;
+    const double a = tau > 0.0 ? exp_inline(-dt / tau) : 0.0;
     p_model_[i] = target + (p_model_[i] - target) * a;
   }
 }
@@ -238,7 +239,7 @@ void Supervisor::evaluate_measurement(const Measurements& m, detail::RuleSink& s
   detail::fk_rules(cfg_, fk, m.angles_rad, elapsed, &fk_agreement_, sink);
   detail::angle_rules(limits_, m.angles_rad, fk_ok_, fk_q_, sink);
   detail::velocity_rules(cfg_, m.angles_rad, m.t_s, &window_, sink);
-  detail::muscle_rules(cfg_, m, p_model_, elapsed, &muscle_, sink);
+  detail::muscle_rules(cfg_, m, law_, p_model_, elapsed, &muscle_, sink);
   detail::interaction_torque_rules(cfg_, m.torque_nm, elapsed, &ft_time_, sink);
 }
 
@@ -261,7 +262,6 @@ Vec3 Supervisor::output_from_controller(const SupervisorInput& in, double dt, st
   const model::RobotParams& rp = cfg_.robot;
   Vec3 v = in.ctrl.command.voltage_v;
   const double max_step = cfg_.voltage_rate_limit_v_per_s * std::min(dt, cfg_.overrun_factor * cfg_.period_s);
-  const Vec3 kappa = control::measured_contraction(rp.muscle, in.meas.actuator_m);
   for (int i = 0; i < 3; ++i) {
     // 1. rate limit from the last voltage sent
     const double d = v[i] - last_out_[i];
@@ -276,7 +276,7 @@ Vec3 Supervisor::output_from_controller(const SupervisorInput& in, double dt, st
     // 2. pressure limit, then the force limit at the measured contraction
     double cap = v_cmd_max_;
     const double s = rp.muscle_force_scale[static_cast<std::size_t>(i)];
-    const double p_f = model::muscle_pressure(rp.muscle, cfg_.force_command_max_n / (s > 0.0 ? s : 1.0), kappa[i]);
+    const double p_f = detail::law_pressure(law_, i, cfg_.force_command_max_n / (s > 0.0 ? s : 1.0));
     bool force_cap = false;
     if (std::isfinite(p_f) && p_f < cfg_.pressure_command_max_pa) {
       const double vf = p_f > 0.0 ? model::valve_voltage_from_pressure(rp.valve, p_f) : 0.0;
@@ -323,6 +323,8 @@ ValveCommand Supervisor::check(const SupervisorInput& in, SupervisorReport* repo
   stale_count_ = fresh ? 0 : stale_count_ + 1;
   report_.fresh = fresh;
 
+  // The nominal muscle law at the measured contractions, for the force rule and the output's force cap.
+  law_ = detail::measured_muscle_law(cfg_.robot.muscle, m.actuator_m);
   detail::Trip first;
   detail::RuleSink rules = sink(&first);
   evaluate(in, dt, fresh, rules);

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "softankle/control/allocation.hpp"
 #include "softankle/model/muscle.hpp"
@@ -218,7 +219,12 @@ void fk_rules(const SupervisorConfig& cfg, const model::FkResult& fk, const Vec2
         lim = cfg.fk_disagreement_rad;
       }
     }
-    const double a = 1.0 - std::exp(-elapsed / cfg.drift_time_constant_s);
+    // The filter's gain changes only with the frame interval (one period in a steady loop): computed when it does.
+    if (elapsed != st->filter_elapsed_s) {
+      st->filter_elapsed_s = elapsed;
+      st->filter_gain = 1.0 - std::exp(-elapsed / cfg.drift_time_constant_s);
+    }
+    const double a = st->filter_gain;
     st->drift += a * (r - st->drift);
     sink.note(FaultCode::kSensorDrift, st->drift.cwiseAbs().maxCoeff() / cfg.drift_limit_rad);
     for (int i = 0; i < 2; ++i) {
@@ -279,8 +285,31 @@ void velocity_rules(const SupervisorConfig& cfg, const Vec2& angles, double t_s,
   }
 }
 
+MeasuredMuscleLaw measured_muscle_law(const model::MuscleParams& m, const Vec3& actuator_m) noexcept {
+  const Vec3 kappa = control::measured_contraction(m, actuator_m);
+  MeasuredMuscleLaw law;
+  for (int i = 0; i < 3; ++i) model::muscle_affine(m, kappa[i], &law.slope[i], &law.offset[i]);
+  return law;
+}
+
+double law_force(const MeasuredMuscleLaw& law, int i, double pressure_pa) noexcept {
+  const double f = law.slope[i] * pressure_pa + law.offset[i];
+  if (std::isnan(f)) return f;
+  return f > 0.0 ? f : 0.0;
+}
+
+double law_pressure(const MeasuredMuscleLaw& law, int i, double force_n) noexcept {
+  if (!(law.slope[i] > 0.0)) return std::numeric_limits<double>::quiet_NaN();
+  return (force_n - law.offset[i]) / law.slope[i];
+}
+
 void muscle_rules(const SupervisorConfig& cfg, const Measurements& m, const Vec3& p_model, double elapsed,
                   MuscleState* st, RuleSink& sink) noexcept {
+  muscle_rules(cfg, m, measured_muscle_law(cfg.robot.muscle, m.actuator_m), p_model, elapsed, st, sink);
+}
+
+void muscle_rules(const SupervisorConfig& cfg, const Measurements& m, const MeasuredMuscleLaw& law,
+                  const Vec3& p_model, double elapsed, MuscleState* st, RuleSink& sink) noexcept {
   const model::RobotParams& rp = cfg.robot;
   // Pressures (plausible range), forces (nominal model at the measured contraction), supply.
   if (cfg.pressure_monitors) {
@@ -301,12 +330,10 @@ void muscle_rules(const SupervisorConfig& cfg, const Measurements& m, const Vec3
     }
   }
   if (cfg.pressure_monitors) {
-    const Vec3 kappa = control::measured_contraction(rp.muscle, m.actuator_m);
     int worst = -1;
     double worst_f = 0.0;
     for (int i = 0; i < 3; ++i) {
-      const double f = model::muscle_force(rp.muscle, m.pressure_pa[i], kappa[i]) *
-                       rp.muscle_force_scale[static_cast<std::size_t>(i)];
+      const double f = law_force(law, i, m.pressure_pa[i]) * rp.muscle_force_scale[static_cast<std::size_t>(i)];
       sink.note(FaultCode::kForceLimit, f / cfg.force_measured_max_n);
       if (!(f <= cfg.force_measured_max_n) && (worst < 0 || f > worst_f)) {
         worst = i;

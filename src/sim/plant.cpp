@@ -60,21 +60,12 @@ model::EffectsParams effective_effects(model::EffectsParams e) {
 }
 
 
-// Everything that depends on the pose only, computed once per derivative evaluation (two sine-cosine pairs, or
-// none when a nearby reference pose is given).
-//   R = [cp, sp st, sp ct; 0, ct, -st; -sp, cp st, cp ct]   (model::rotation: R_y(phi) R_x(theta))
-// For a moving-frame vector b, with w = st b_y + ct b_z, v = ct b_y - st b_z, A = cp b_x + sp w, B = cp w - sp b_x:
-//   R b = (A, v, B),   dR/dtheta b = (sp v, -w, cp v),   dR/dphi b = (B, 0, -A),
-// which costs 8 products against 27 for each matrix-vector product (Plant.FusedDerivativeEqualsTheModelFunctions
-// checks the derivative built on it against model::rotation and the other model functions).
-struct Plant::PoseTerms {
-  double ct, st, cp, sp;
-  PoseTerms(double c_theta, double s_theta, double c_phi, double s_phi)
-      : ct(c_theta), st(s_theta), cp(c_phi), sp(s_phi) {}
-  explicit PoseTerms(const Vec2& q) {
-    sincos_inline(q[0], &st, &ct);
-    sincos_inline(q[1], &sp, &cp);
-  }
+// Everything that depends on the pose only, computed once per derivative evaluation: model::PoseTrig (two
+// sine-cosine pairs and the rotation products, model/kinematics.hpp), or its sines and cosines from a nearby
+// reference pose (Plant.FusedDerivativeEqualsTheModelFunctions checks the derivative built on it against the model
+// functions).
+struct Plant::PoseTerms : model::PoseTrig {
+  using model::PoseTrig::PoseTrig;
   PoseTerms(const Vec2& q, const PlantInputs& in) {
     near_sincos(q[0], in.pose_ref_q[0], in.pose_ref_cos[0], in.pose_ref_sin[0], &ct, &st);
     near_sincos(q[1], in.pose_ref_q[1], in.pose_ref_cos[1], in.pose_ref_sin[1], &cp, &sp);
@@ -93,25 +84,6 @@ struct Plant::PoseTerms {
     const double sd = d * ((1.0 - d2 * (1.0 / 6)) + d4 * ((1.0 / 120 - d2 * (1.0 / 5040)) + d4 * (1.0 / 362880)));
     *c = c0 * cd - s0 * sd;
     *s = s0 * cd + c0 * sd;
-  }
-  struct Rotated {
-    Vec3 Rb, dRt_b, dRp_b;
-  };
-  Rotated rotate(const Vec3& b) const noexcept {
-    const double w = st * b.y() + ct * b.z(), v = ct * b.y() - st * b.z();
-    const double A = cp * b.x() + sp * w, B = cp * w - sp * b.x();
-    return {Vec3(A, v, B), Vec3(sp * v, -w, cp * v), Vec3(B, 0.0, -A)};
-  }
-  Mat3 matrix() const noexcept {
-    Mat3 R;
-    R << cp, sp * st, sp * ct, 0.0, ct, -st, -sp, cp * st, cp * ct;
-    return R;
-  }
-  Mat32 point_jacobian(const Rotated& r) const noexcept {
-    Mat32 J;
-    J.col(0) = r.dRt_b;
-    J.col(1) = r.dRp_b;
-    return J;
   }
 };
 

@@ -4,10 +4,12 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <limits>
 #include <string>
 
 #include "softankle/model/kinematics.hpp"
+#include "softankle/model/muscle.hpp"
 
 using namespace softankle;
 using namespace softankle::runtime;
@@ -331,6 +333,56 @@ TEST(SupervisorRules, MuscleRulesTripOnTheForceAtTheMeasuredContraction) {
   }
   EXPECT_EQ(v.first.code, FaultCode::kForceLimit);
   EXPECT_EQ(std::string(v.first.signal).rfind("force", 0), 0u);
+}
+
+TEST(SupervisorRules, TheFramesMuscleLawIsTheModelsForceAndPressureBitForBit) {
+  // The supervisor evaluates the nominal law once per frame and writes muscle_force and muscle_pressure on its
+  // coefficients: every value, a clamped (negative) force and the no-pressure-dependence NaN included, must be the
+  // model's own.
+  model::MuscleParams m;
+  for (const double x : {-0.12, -0.05, 0.0, 0.02, 0.06, 0.09, 0.2, 1.0}) {  // far beyond the stroke too
+    const Vec3 actuator(x, -0.5 * x, 0.25 * x);
+    const MeasuredMuscleLaw law = measured_muscle_law(m, actuator);
+    const Vec3 kappa = Vec3::Constant(m.home_contraction) + actuator / m.nominal_length_m;
+    for (int i = 0; i < 3; ++i) {
+      for (const double p : {-1e4, 0.0, 0.3e5, 2e5, 6e5, kNaN}) {
+        const double want = model::muscle_force(m, p, kappa[i]);
+        const double got = law_force(law, i, p);
+        if (std::isnan(want)) {
+          EXPECT_TRUE(std::isnan(got)) << x << " " << i << " " << p;
+        } else {
+          EXPECT_EQ(got, want) << x << " " << i << " " << p;
+        }
+      }
+      for (const double f : {0.0, 100.0, 400.0, 2000.0}) {
+        const double want = model::muscle_pressure(m, f, kappa[i]);
+        const double got = law_pressure(law, i, f);
+        if (std::isnan(want)) {
+          EXPECT_TRUE(std::isnan(got)) << x << " " << i << " " << f;
+        } else {
+          EXPECT_EQ(got, want) << x << " " << i << " " << f;
+        }
+      }
+    }
+  }
+}
+
+TEST(SupervisorRules, TheDriftFilterFollowsAChangedFrameInterval) {
+  // Its gain is kept while the interval stays the same; a frame that comes later must use its own interval's gain.
+  const SupervisorConfig cfg;
+  model::FkResult fk;
+  fk.converged = true;
+  const Vec2 off(0.5 * cfg.drift_limit_rad, 0.0);
+  FkAgreement st;
+  const double dts[] = {1e-3, 1e-3, 5e-3, 1e-3, 20e-3};
+  double want = 0.0;
+  for (const double dt : dts) {
+    RuleVerdict v;
+    RuleSink s = v.sink();
+    fk_rules(cfg, fk, off, dt, &st, s);
+    want += (1.0 - std::exp(-dt / cfg.drift_time_constant_s)) * (off[0] - want);
+    EXPECT_EQ(st.drift[0], want) << dt;
+  }
 }
 
 TEST(SupervisorRules, InteractionTorqueTripsAfterItsTime) {

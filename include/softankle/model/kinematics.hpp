@@ -6,10 +6,66 @@
 #include <functional>
 #include <vector>
 
+#include "softankle/core/fastmath.hpp"
 #include "softankle/core/types.hpp"
 #include "softankle/model/params.hpp"
 
 namespace softankle::model {
+
+/// The sines and cosines of a pose and R(q) applied to moving-frame vectors, with its two partial derivatives.
+///   R = [cp, sp st, sp ct; 0, ct, -st; -sp, cp st, cp ct]   (rotation(): R_y(phi) R_x(theta))
+/// For a moving-frame vector b, with w = st b_y + ct b_z, v = ct b_y - st b_z, A = cp b_x + sp w, B = cp w - sp b_x:
+///   R b = (A, v, B),   dR/dtheta b = (sp v, -w, cp v),   dR/dphi b = (B, 0, -A),
+/// 8 products against 27 for each matrix-vector product. The sines and cosines are sincos_inline's (core/fastmath.hpp),
+/// which every kinematic function of this header uses, so that the plant, the controllers and the supervisor see the
+/// same pose for the same angles.
+struct PoseTrig {
+  double ct = 1.0, st = 0.0, cp = 1.0, sp = 0.0;
+  PoseTrig() = default;
+  PoseTrig(double c_theta, double s_theta, double c_phi, double s_phi) noexcept
+      : ct(c_theta), st(s_theta), cp(c_phi), sp(s_phi) {}
+  explicit PoseTrig(const Vec2& q) noexcept {
+    sincos_inline(q[0], &st, &ct);
+    sincos_inline(q[1], &sp, &cp);
+  }
+  struct Rotated {
+    Vec3 Rb, dRt_b, dRp_b;  ///< R b, dR/dtheta b, dR/dphi b
+  };
+  Rotated rotate(const Vec3& b) const noexcept {
+    const double w = st * b.y() + ct * b.z(), v = ct * b.y() - st * b.z();
+    const double A = cp * b.x() + sp * w, B = cp * w - sp * b.x();
+    return {Vec3(A, v, B), Vec3(sp * v, -w, cp * v), Vec3(B, 0.0, -A)};
+  }
+  Mat3 matrix() const noexcept {
+    Mat3 R;
+    R << cp, sp * st, sp * ct, 0.0, ct, -st, -sp, cp * st, cp * ct;
+    return R;
+  }
+  /// d(R b)/dq of a rotated vector: the point Jacobian of b.
+  static Mat32 point_jacobian(const Rotated& r) noexcept {
+    Mat32 J;
+    J.col(0) = r.dRt_b;
+    J.col(1) = r.dRp_b;
+    return J;
+  }
+};
+
+/// Wire lengths and Jacobian of a pose whose trigonometry is known (either output may be null). Inline: the
+/// controllers, the supervisor's forward kinematics and the loop's record call it every period.
+inline void wire_lengths_and_jacobian(const Geometry& g, const PoseTrig& pose, Vec3* lengths, Mat32* jacobian) noexcept {
+  for (int i = 0; i < 3; ++i) {
+    const auto iu = static_cast<std::size_t>(i);
+    const PoseTrig::Rotated r = pose.rotate(g.b_moving[iu]);
+    const Vec3 L = r.Rb + g.P - g.B_fixed[iu];
+    const double l = L.norm();
+    if (lengths != nullptr) (*lengths)[i] = l;
+    if (jacobian != nullptr) {
+      const Vec3 u = L * (1.0 / l);
+      (*jacobian)(i, 0) = u.dot(r.dRt_b);
+      (*jacobian)(i, 1) = u.dot(r.dRp_b);
+    }
+  }
+}
 
 /// R(q) = Ry(phi) Rx(theta), paper eq. (1).
 Mat3 rotation(const Vec2& q);

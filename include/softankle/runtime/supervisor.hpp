@@ -269,6 +269,7 @@ class Supervisor {
   // nominal valve model of the commands that went out (pressure tracking, pressure witness)
   model::DelayLine delay_[3];
   Vec3 p_model_ = Vec3::Zero();
+  detail::MeasuredMuscleLaw law_;  // the nominal muscle law at this frame's measured contractions
   // output
   Vec3 last_out_ = Vec3::Zero();   // last voltages sent [V]
   bool last_vent_ = false;         // the last command vented

@@ -101,6 +101,14 @@ void velocity_rules(const SupervisorConfig& cfg, const Vec2& angles, double t_s,
 /// for pressure_residual_time_s), in that order.
 void muscle_rules(const SupervisorConfig& cfg, const Measurements& m, const Vec3& p_model, double elapsed,
                   MuscleState* st, RuleSink& sink) noexcept;
+MeasuredMuscleLaw measured_muscle_law(const model::MuscleParams& m, const Vec3& actuator_m) noexcept;
+/// model::muscle_force of muscle i at pressure p, written on the law's coefficients (bit for bit).
+double law_force(const MeasuredMuscleLaw& law, int i, double pressure_pa) noexcept;
+/// model::muscle_pressure of muscle i for a force, written on the law's coefficients (bit for bit).
+double law_pressure(const MeasuredMuscleLaw& law, int i, double force_n) noexcept;
+/// muscle_rules with the frame's law already computed (the supervisor's path).
+void muscle_rules(const SupervisorConfig& cfg, const Measurements& m, const MeasuredMuscleLaw& law,
+                  const Vec3& p_model, double elapsed, MuscleState* st, RuleSink& sink) noexcept;
 
 /// torque-budget of the F/T sensor: |torque x or y| beyond interaction_torque_budget_nm for interaction_torque_time_s.
 void interaction_torque_rules(const SupervisorConfig& cfg, const Vec3& torque_nm, double elapsed, double* time_over,

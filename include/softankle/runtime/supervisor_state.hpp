@@ -38,9 +38,18 @@ struct StuckState {
 };
 
 /// The goniometers against FK: samples in a row that disagreed (or FK failed), and the low-passed residual.
+/// The nominal muscle law at a frame's measured contractions, F_i = max(0, slope_i p + offset_i) before the force
+/// scale (model::muscle_affine): computed once per frame for the force rule and the output's force cap.
+struct MeasuredMuscleLaw {
+  Vec3 slope = Vec3::Zero();   ///< [N/Pa]
+  Vec3 offset = Vec3::Zero();  ///< [N]
+};
+
 struct FkAgreement {
   int bad_count = 0;
   Vec2 drift = Vec2::Zero();
+  double filter_elapsed_s = -1.0;  ///< the elapsed time the drift filter's gain was last computed for
+  double filter_gain = 0.0;        ///< 1 - exp(-elapsed / drift_time_constant_s) at that time
 };
 
 /// The fresh angles of the last kMaxWindow samples, for the speed.
