@@ -4,10 +4,14 @@ sends the heartbeats), and by the console with two headless Chromium pages on th
 from the robot's sample to the screen; the live page's JavaScript heap over a long session.
 
     /usr/bin/python3 bench/console_measure.py --softankle build/ci/softankle [--seconds 60] [--memory-minutes 10]
-                                              [--cpu N]
+                                              [--cpu N] [--rounds R]
 
 --cpu N gives the loop's thread CPU N alone (`--cpu N` of `session run` and `console`) and keeps this script, the
 browsers and the stream readers it starts off that CPU (their affinity, inherited from this process).
+
+--rounds R compares only the two runs the target is about, `session run` against the console with two Chromium
+pages, R times in pairs whose order alternates (so that a machine that slows down during the measurement moves both
+sides alike), and adds each pair's ratio of median cycle work and the median of those ratios.
 
 Debian's /usr/bin/python3 (python3-selenium); prints one JSON object. Each session: passive-rom for a simulated
 patient, real time with SCHED_FIFO (as root). Run it on a quiet machine: the figures are the loop's own timing.
@@ -15,7 +19,9 @@ patient, real time with SCHED_FIFO (as root). Run it on a quiet machine: the fig
 import argparse
 import json
 import os
+import statistics
 import subprocess
+import sys
 import tempfile
 import threading
 import time
@@ -128,7 +134,11 @@ def main():
     ap.add_argument("--only-long", action="store_true", help="only the long session (with --memory-minutes)")
     ap.add_argument("--keep", help="keep the data folder here (new) instead of a temporary one")
     ap.add_argument("--cpu", type=int, help="the loop's CPU alone; this script and its browsers kept off it")
+    ap.add_argument("--rounds", type=int, default=0,
+                    help="only session run against the console with two pages, in this many pairs of alternating order")
     a = ap.parse_args()
+    if a.rounds < 0:
+        ap.error(f"--rounds {a.rounds}: expected 0 or more")
     if a.cpu is not None:
         others = os.sched_getaffinity(0) - {a.cpu}
         if a.cpu not in os.sched_getaffinity(0) or not others:
@@ -145,11 +155,41 @@ def main():
             res["console_long"] = console_session(a.softankle, data, a.memory_minutes * 60.0, 1, memory_every_s=30.0)
             print(json.dumps(res, indent=2))
             return
-        out = subprocess.run([a.softankle, "session", "run", "passive-rom", "--patient", "M1", "--data", data,
-                              "--repetitions", str(repetitions_for(a.seconds)), "--json"] + CPU_ARGS,
-                             check=True, capture_output=True, text=True, stdin=subprocess.DEVNULL,
-                             preexec_fn=all_cpus)
-        res["session_run"] = summary_of(data, json.loads(out.stdout)["session_id"])
+        def session_run():
+            # Exit 1 is a session the supervisor stopped (on this virtual machine, a stall of the loop now and
+            # then): its figures are kept with its status, as the console's are; any other failure is the script's.
+            out = subprocess.run([a.softankle, "session", "run", "passive-rom", "--patient", "M1", "--data", data,
+                                  "--repetitions", str(repetitions_for(a.seconds)), "--json"] + CPU_ARGS,
+                                 capture_output=True, text=True, stdin=subprocess.DEVNULL, preexec_fn=all_cpus)
+            if out.returncode not in (0, 1):
+                sys.exit(f"session run exited with {out.returncode}: {out.stderr.strip()}")
+            j = json.loads(out.stdout)
+            res_run = summary_of(data, j["session_id"])
+            res_run["status"] = j.get("status", "")
+            res_run["rule"] = j.get("rule", "")
+            return res_run
+
+        if a.rounds:
+            rounds = []
+            for k in range(a.rounds):
+                r = {}
+                for which in (("session_run", "console_two_browsers") if k % 2 == 0
+                              else ("console_two_browsers", "session_run")):
+                    r[which] = session_run() if which == "session_run" else console_session(a.softankle, data,
+                                                                                             a.seconds, 2)
+                r["median_ratio"] = (r["console_two_browsers"]["median_cycle_work_us"] /
+                                     r["session_run"]["median_cycle_work_us"])
+                r["mean_ratio"] = r["console_two_browsers"]["mean_cycle_work_us"] / r["session_run"]["mean_cycle_work_us"]
+                rounds.append(r)
+                print(f"round {k + 1}/{a.rounds}: session run {r['session_run']['median_cycle_work_us']:.3f} us, "
+                      f"console with two pages {r['console_two_browsers']['median_cycle_work_us']:.3f} us "
+                      f"(median ratio {r['median_ratio']:.4f})", file=sys.stderr, flush=True)
+            res["rounds"] = rounds
+            res["median_of_median_ratios"] = statistics.median(r["median_ratio"] for r in rounds)
+            res["median_of_mean_ratios"] = statistics.median(r["mean_ratio"] for r in rounds)
+            print(json.dumps(res, indent=2))
+            return
+        res["session_run"] = session_run()
         res["console_no_browser"] = console_session(a.softankle, data, a.seconds, 0)
         res["console_two_streams"] = console_session(a.softankle, data, a.seconds, 0, streams=2)
         res["console_two_browsers"] = console_session(a.softankle, data, a.seconds, 2)
