@@ -340,28 +340,17 @@ TEST(SupervisorRules, TheFramesMuscleLawIsTheModelsForceAndPressureBitForBit) {
   // coefficients: every value, a clamped (negative) force and the no-pressure-dependence NaN included, must be the
   // model's own.
   model::MuscleParams m;
+  const auto same = [](double got, double want) { return std::isnan(want) ? std::isnan(got) : got == want; };
   for (const double x : {-0.12, -0.05, 0.0, 0.02, 0.06, 0.09, 0.2, 1.0}) {  // far beyond the stroke too
     const Vec3 actuator(x, -0.5 * x, 0.25 * x);
     const MeasuredMuscleLaw law = measured_muscle_law(m, actuator);
     const Vec3 kappa = Vec3::Constant(m.home_contraction) + actuator / m.nominal_length_m;
     for (int i = 0; i < 3; ++i) {
       for (const double p : {-1e4, 0.0, 0.3e5, 2e5, 6e5, kNaN}) {
-        const double want = model::muscle_force(m, p, kappa[i]);
-        const double got = law_force(law, i, p);
-        if (std::isnan(want)) {
-          EXPECT_TRUE(std::isnan(got)) << x << " " << i << " " << p;
-        } else {
-          EXPECT_EQ(got, want) << x << " " << i << " " << p;
-        }
+        EXPECT_TRUE(same(law_force(law, i, p), model::muscle_force(m, p, kappa[i]))) << x << " " << i << " " << p;
       }
       for (const double f : {0.0, 100.0, 400.0, 2000.0}) {
-        const double want = model::muscle_pressure(m, f, kappa[i]);
-        const double got = law_pressure(law, i, f);
-        if (std::isnan(want)) {
-          EXPECT_TRUE(std::isnan(got)) << x << " " << i << " " << f;
-        } else {
-          EXPECT_EQ(got, want) << x << " " << i << " " << f;
-        }
+        EXPECT_TRUE(same(law_pressure(law, i, f), model::muscle_pressure(m, f, kappa[i]))) << x << " " << i << " " << f;
       }
     }
   }
