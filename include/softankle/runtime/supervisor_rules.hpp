@@ -101,6 +101,7 @@ void velocity_rules(const SupervisorConfig& cfg, const Vec2& angles, double t_s,
 /// for pressure_residual_time_s), in that order.
 void muscle_rules(const SupervisorConfig& cfg, const Measurements& m, const Vec3& p_model, double elapsed,
                   MuscleState* st, RuleSink& sink) noexcept;
+/// The law at the contractions of the measured actuator positions (control::measured_contraction).
 MeasuredMuscleLaw measured_muscle_law(const model::MuscleParams& m, const Vec3& actuator_m) noexcept;
 /// model::muscle_force of muscle i at pressure p, written on the law's coefficients (bit for bit).
 double law_force(const MeasuredMuscleLaw& law, int i, double pressure_pa) noexcept;

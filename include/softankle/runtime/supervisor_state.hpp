@@ -37,7 +37,6 @@ struct StuckState {
   Vec2 ik_pose[3] = {Vec2::Zero(), Vec2::Zero(), Vec2::Zero()};
 };
 
-/// The goniometers against FK: samples in a row that disagreed (or FK failed), and the low-passed residual.
 /// The nominal muscle law at a frame's measured contractions, F_i = max(0, slope_i p + offset_i) before the force
 /// scale (model::muscle_affine): computed once per frame for the force rule and the output's force cap.
 struct MeasuredMuscleLaw {
@@ -45,6 +44,7 @@ struct MeasuredMuscleLaw {
   Vec3 offset = Vec3::Zero();  ///< [N]
 };
 
+/// The goniometers against FK: samples in a row that disagreed (or FK failed), and the low-passed residual.
 struct FkAgreement {
   int bad_count = 0;
   Vec2 drift = Vec2::Zero();
