@@ -11,6 +11,7 @@
 #include "softankle/core/error.hpp"
 #include "softankle/config/uncertainty.hpp"
 #include "softankle/experiment/calibrate.hpp"
+#include "softankle/experiment/study.hpp"
 #include "validators.hpp"
 
 namespace softankle::apps {
@@ -62,7 +63,7 @@ void add_calibrate_commands(CLI::App& app, Registry& reg) {
       ->check(CLI::Range(0u, 100000u));
   sub->add_option("--robots-per-job", so->per_job, "with --slurm: robots per array task (default 16)")
       ->check(kFiniteNumber)
-      ->check(CLI::Range(std::size_t{1}, std::size_t{100000}));
+      ->check(CLI::Range(std::size_t{1}, experiment::kMaxTasksPerArrayTask));
   sub->add_option("--part", *part, "I/C: run only the robots k with k % C == I into DIR/shards/ (what an array task "
                                    "of --slurm runs)");
   sub->add_flag("--overwrite", o->overwrite, "replace an earlier calibration's files in --out");

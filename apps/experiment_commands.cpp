@@ -20,6 +20,7 @@
 #include "softankle/experiment/output.hpp"
 #include "softankle/experiment/calibrate.hpp"
 #include "softankle/experiment/reproduce.hpp"
+#include "softankle/experiment/study.hpp"
 
 namespace softankle::apps {
 
@@ -304,7 +305,7 @@ void add_experiment_commands(CLI::App& app, Registry& reg) {
                     "with --slurm: runs over the sample (a robot and a seed: every experiment and controller) per "
                     "array task (default 16)")
         ->check(kFiniteNumber)
-        ->check(CLI::Range(std::size_t{1}, std::size_t{100000}));
+        ->check(CLI::Range(std::size_t{1}, experiment::kMaxTasksPerArrayTask));
     sub->add_option("--part", a->part, "I/C, with --uncertainty: only the runs over the sample k with k % C == I, into "
                                        "OUT/shards/, and nothing else (what an array task of --slurm runs)");
     reg.on(sub, [a, unc] {

@@ -41,6 +41,7 @@ struct ServeRequest {
   int session_timeout_ticks = -1;  // < 0: max(1000, hold_ticks)
   bool json = false;
   bool realtime = true;      // lock memory, SCHED_FIFO for the serving thread
+  int cpu = -1;              // >= 0: the serving thread pinned to this CPU
   std::string key_file;      // "" = no key
 };
 
@@ -55,6 +56,7 @@ void set_period(model::RobotParams* r, double period) {
 }
 
 int cmd_serve_sim(const ServeRequest& req) {
+  runtime::check_loop_cpu(req.cpu);
   sim::Scenario scenario;
   if (!req.scenario_path.empty()) {
     scenario = config::load_scenario(req.scenario_path);
@@ -99,8 +101,11 @@ int cmd_serve_sim(const ServeRequest& req) {
   std::fflush(stdout);
   // The box's thread at a real-time priority just below the loop's (run asks for 80): on one machine, a box that
   // waits behind other work starves the loop of samples, which a real I/O box would not do.
-  const runtime::RealtimeSetup rt = req.realtime ? runtime::enable_realtime(true, 79) : runtime::RealtimeSetup{};
-  if (req.realtime && !req.json) std::fprintf(stderr, "serve-sim: %s\n", rt.message.c_str());
+  // --cpu: the box's thread on a CPU of its own, so that the loop's (run --cpu, another CPU) never waits behind it.
+  const runtime::RealtimeSetup rt = req.realtime ? runtime::enable_realtime(true, 79, req.cpu)
+                                  : req.cpu >= 0 ? runtime::enable_realtime(false, 0, req.cpu)
+                                                 : runtime::RealtimeSetup{};
+  if ((req.realtime || req.cpu >= 0) && !req.json) std::fprintf(stderr, "serve-sim: %s\n", rt.message.c_str());
   const bool served = server->serve();
   if (rt.fifo) runtime::restore_normal_scheduling();
   g_server.store(nullptr, std::memory_order_relaxed);
@@ -112,6 +117,7 @@ int cmd_serve_sim(const ServeRequest& req) {
     j["scenario"] = scenario.name;
     j["served"] = served;
     j["rate_hz"] = 1.0 / server->period_s();
+    j["cpu"] = rt.cpu;  // -1: not pinned
     j["impairment"] = {{"loss", req.loss}, {"delay_ticks", req.delay_ticks}, {"reorder", req.reorder},
                        {"seed", o.impairment.seed}};
     j["ticks"] = s.ticks;
@@ -210,6 +216,9 @@ void add_serve_sim_command(CLI::App& app, Registry& reg) {
                                           "digits, mode 0600; docs/protocol.md); run must be given the same key")
       ->type_name("FILE");
   sub->add_flag("--json", req->json, "print the counters as one JSON object at the end");
+  sub->add_option("--cpu", req->cpu, "the serving thread pinned to this CPU (one of those this process may use, "
+                                     "leaving another; for run --cpu give run a different one)")
+      ->type_name("N");
   sub->add_flag("--no-rt", [req](std::int64_t) { req->realtime = false; },
                 "do not ask for locked memory and a real-time priority (SCHED_FIFO 79)");
   reg.on(sub, [req] { return cmd_serve_sim(*req); });

@@ -130,7 +130,7 @@ void add_study_commands(CLI::App& app, Registry& reg) {
   run->add_option("--max-parallel", slurm->max_parallel, "--slurm: at most this many array tasks at once (%N)")
       ->check(CLI::Range(1u, 100000u));
   run->add_option("--tasks-per-job", slurm->tasks_per_job, "--slurm: study tasks per array task (default 16)")
-      ->check(CLI::Range(std::size_t{1}, std::size_t{100000}));
+      ->check(CLI::Range(std::size_t{1}, experiment::kMaxTasksPerArrayTask));
   auto run_wait = std::make_shared<bool>(false);
   run->add_flag("--wait", *run_wait, "--slurm: then wait for the array's tasks and collect them (as `study collect "
                                      "DIR --wait`)");

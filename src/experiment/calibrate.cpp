@@ -639,16 +639,14 @@ CalibrationResult calibrate(const CalibrationOptions& options, const runtime::Co
 }
 
 std::string calibration_shard_file(const std::string& dir, std::size_t part) {
-  return journal_file(dir, kRobotsJournal, part, part + 1);
+  return detail::shard_file(dir, kRobotsJournal, part);
 }
 
 SlurmPartsSubmission submit_calibration_slurm(const CalibrationOptions& options, const SlurmParts& slurm) {
   validate(options);
   std::vector<Problem> problems;
   if (options.parts > 0) problems.push_back({"", "--part", fmt::format("{}/{}", options.part, options.parts), "no --part with --slurm"});
-  if (!(1 <= slurm.per_job && slurm.per_job <= 100000)) {
-    problems.push_back({"", "--robots-per-job", std::to_string(slurm.per_job), "1 to 100000"});
-  }
+  if (auto p = tasks_per_array_task_problem(slurm.per_job, "--robots-per-job")) problems.push_back(std::move(*p));
   if (!options.parameters.empty() && options.ranges_file.empty()) {
     problems.push_back({"", "--ranges", "", "the ranges as a file (the array tasks read it)"});
   }
@@ -940,9 +938,7 @@ SlurmPartsSubmission submit_uncertainty_slurm(const ReproduceOptions& options, c
     problems.push_back({"", "--part", fmt::format("{}/{}", options.uncertainty_part, options.uncertainty_parts),
                         "no --part with --slurm"});
   }
-  if (!(1 <= slurm.per_job && slurm.per_job <= 100000)) {
-    problems.push_back({"", "--tasks-per-job", std::to_string(slurm.per_job), "1 to 100000"});
-  }
+  if (auto p = tasks_per_array_task_problem(slurm.per_job, "--tasks-per-job")) problems.push_back(std::move(*p));
   if (!options.model_overrides.empty()) {
     problems.push_back({"", "model overrides", "", "none with --slurm (the array tasks' command line has none)"});
   }

@@ -27,6 +27,10 @@ bool is_shard_of(const fs::path& p, const JournalKind& kind) {
 
 std::string journal_file(const std::string& dir, const JournalKind& kind, std::size_t part, std::size_t parts) {
   if (parts == 0) return (fs::path(dir) / (std::string(kind.stem) + ".jsonl")).string();
+  return shard_file(dir, kind, part);
+}
+
+std::string shard_file(const std::string& dir, const JournalKind& kind, std::size_t part) {
   return (fs::path(dir) / "shards" / fmt::format("{}-{}.jsonl", kind.stem, part)).string();
 }
 
@@ -130,9 +134,7 @@ JournalLines open_journals(const std::string& dir, const JournalKind& kind, cons
 
 SlurmPartsSubmission submit_parts(const std::string& dir, const std::string& name, const std::string& comment,
                                   const std::string& args, std::size_t count, const SlurmParts& slurm) {
-  if (!(1 <= slurm.per_job && slurm.per_job <= 100000)) {
-    throw Error(Problem{"", "per job", std::to_string(slurm.per_job), "1 to 100000"});
-  }
+  if (auto p = tasks_per_array_task_problem(slurm.per_job, "per job")) throw Error(std::move(*p));
   std::error_code ec;
   for (const char* sub : {"slurm", "shards"}) {
     fs::create_directories(fs::path(dir) / sub, ec);

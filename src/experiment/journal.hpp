@@ -27,8 +27,10 @@ struct JournalKind {
 /// One line per task index, empty where the task is not finished.
 using JournalLines = std::vector<std::optional<nlohmann::json>>;
 
-/// DIR/<stem>.jsonl, or with parts > 0 DIR/shards/<stem>-<part>.jsonl.
+/// DIR/<stem>.jsonl, or with parts > 0 shard_file(DIR, kind, part).
 std::string journal_file(const std::string& dir, const JournalKind& kind, std::size_t part = 0, std::size_t parts = 0);
+/// DIR/shards/<stem>-<part>.jsonl: the journal of part `part` (a Slurm array task).
+std::string shard_file(const std::string& dir, const JournalKind& kind, std::size_t part);
 /// The journals in DIR: its own, then the shards by name.
 std::vector<std::string> journals_in(const std::string& dir, const JournalKind& kind);
 

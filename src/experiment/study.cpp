@@ -454,10 +454,13 @@ std::string submit_slurm_array(const SlurmArrayJob& job, const std::string& scri
   return out.substr(0, out.find(';'));  // --parsable: "ID" or "ID;cluster"
 }
 
+std::optional<Problem> tasks_per_array_task_problem(std::size_t per_job, const std::string& option) {
+  if (1 <= per_job && per_job <= kMaxTasksPerArrayTask) return std::nullopt;
+  return Problem{"", option, std::to_string(per_job), fmt::format("1 to {}", kMaxTasksPerArrayTask)};
+}
+
 SlurmSubmission submit_study_slurm(const config::StudySpec& spec, const SlurmOptions& options) {
-  if (options.tasks_per_job < 1 || options.tasks_per_job > 100000) {
-    throw Error(Problem{"", "--tasks-per-job", std::to_string(options.tasks_per_job), "1 to 100000"});
-  }
+  if (auto p = tasks_per_array_task_problem(options.tasks_per_job, "--tasks-per-job")) throw Error(std::move(*p));
   if (spec.file.empty()) throw Error("a study submitted to Slurm needs its file (the array tasks read it)");
   const std::size_t n = spec.task_count();
   const std::size_t k = options.tasks_per_job;

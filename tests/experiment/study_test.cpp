@@ -318,6 +318,35 @@ std::string fake_command(const fs::path& path, const std::string& out) {
   return path.string();
 }
 
+// The one range of tasks per array task, for the study's --tasks-per-job and the calibration's two: the option named,
+// its value and the range; the ends of the range accepted; a study submission refuses a value out of it before
+// writing anything.
+TEST(Study, TasksPerArrayTaskOutOfRangeAreNamedByTheirOption) {
+  for (const std::size_t k : {std::size_t{1}, kMaxTasksPerArrayTask}) {
+    EXPECT_FALSE(tasks_per_array_task_problem(k, "--tasks-per-job").has_value()) << k;
+  }
+  for (const std::size_t k : {std::size_t{0}, kMaxTasksPerArrayTask + 1}) {
+    const auto p = tasks_per_array_task_problem(k, "--robots-per-job");
+    ASSERT_TRUE(p.has_value()) << k;
+    EXPECT_EQ(p->key, "--robots-per-job");
+    EXPECT_EQ(p->value, std::to_string(k));
+    EXPECT_EQ(p->expected, "1 to 100000");
+  }
+  TempDir d;
+  const auto spec = config::load_study(write(d.path / "small.yaml", kSmall));
+  SlurmOptions so;
+  so.out_dir = (d.path / "out").string();
+  so.tasks_per_job = 0;
+  so.sbatch = fake_command(d.path / "sbatch", "4242");
+  try {
+    submit_study_slurm(spec, so);
+    ADD_FAILURE() << "0 tasks per array task was submitted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("--tasks-per-job"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(fs::exists(d.path / "out")) << "nothing written";
+}
+
 // study collect --wait: the finished tasks are counted in the shards; the wait ends when all are there, when the
 // study's job has left the queue, or at the timeout.
 TEST(Study, AWaitCountsTheShardsAndEndsWhenAllAreThereOrTheJobHasLeftTheQueue) {

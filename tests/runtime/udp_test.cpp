@@ -21,6 +21,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "runtime/runtime_test_support.hpp"
 #include "softankle/runtime/loop.hpp"
@@ -800,6 +801,42 @@ TEST(ServeSimCommand, BadArgumentsExitWithTwo) {
     const int status = std::system((cli + args + " >/dev/null 2>&1").c_str());
     EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 2) << args;
   }
+}
+
+// --cpu N pins the box's serving thread (with or without --no-rt); a CPU this process may not use is refused with
+// exit 2 before anything is served.
+TEST(ServeSimCommand, CpuPinsTheServingThreadAndRefusesACpuOutOfReach) {
+  const std::string cli = SOFTANKLE_CLI;
+  if (cli.empty()) GTEST_SKIP() << "the command line is not built";
+  const std::vector<int> cpus = thread_cpus();
+  if (cpus.size() < 2) GTEST_SKIP() << "one CPU: --cpu must leave another";
+  const int cpu = cpus.back();
+  const std::string base = cli + " serve-sim --no-rt --port 0 --duration-s 0.2 --json";
+  FILE* p = ::popen((base + " --cpu " + std::to_string(cpu) + " 2>/dev/null").c_str(), "r");
+  ASSERT_NE(p, nullptr);
+  char line[8192];
+  std::string last;
+  while (std::fgets(line, sizeof line, p) != nullptr) last = line;
+  const int status = ::pclose(p);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 1) << "no client came: " << status;
+  const nlohmann::json j = nlohmann::json::parse(last);
+  EXPECT_EQ(j["cpu"].get<int>(), cpu) << last;
+  EXPECT_FALSE(j["served"].get<bool>());
+
+  FILE* q = ::popen((base + " 2>/dev/null").c_str(), "r");
+  ASSERT_NE(q, nullptr);
+  while (std::fgets(line, sizeof line, q) != nullptr) last = line;
+  ::pclose(q);
+  EXPECT_EQ(nlohmann::json::parse(last)["cpu"].get<int>(), -1) << "not pinned unless asked: " << last;
+
+  FILE* r = ::popen((base + " --cpu 4095 2>&1").c_str(), "r");
+  ASSERT_NE(r, nullptr);
+  std::string out;
+  while (std::fgets(line, sizeof line, r) != nullptr) out += line;
+  const int refused = ::pclose(r);
+  EXPECT_TRUE(WIFEXITED(refused) && WEXITSTATUS(refused) == 2) << out;
+  EXPECT_NE(out.find("--cpu"), std::string::npos) << out;
+  EXPECT_EQ(out.find("waiting for a client"), std::string::npos) << "nothing served: " << out;
 }
 
 }  // namespace

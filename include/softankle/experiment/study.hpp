@@ -13,6 +13,7 @@
 
 #include "softankle/config/overrides.hpp"
 #include "softankle/config/study.hpp"
+#include "softankle/core/error.hpp"
 #include "softankle/experiment/metrics.hpp"
 #include "softankle/runtime/scenario_run.hpp"
 
@@ -134,6 +135,10 @@ struct SlurmArrayJob {
   std::string partition;  ///< "" = the cluster's default
   std::string body;
 };
+/// Tasks one array task takes (`--tasks-per-job`, `--robots-per-job`): 1 to kMaxTasksPerArrayTask.
+inline constexpr std::size_t kMaxTasksPerArrayTask = 100000;
+/// The problem of a tasks-per-array-task value out of that range, named by `option`; none when it is in range.
+std::optional<Problem> tasks_per_array_task_problem(std::size_t per_job, const std::string& option);
 /// Writes the script to `script_path`, submits it with `sbatch --parsable` and returns the job id. Throws
 /// softankle::Error naming what failed (sbatch missing, or its refusal and message).
 std::string submit_slurm_array(const SlurmArrayJob& job, const std::string& script_path,
