@@ -4,14 +4,15 @@ sends the heartbeats), and by the console with two headless Chromium pages on th
 from the robot's sample to the screen; the live page's JavaScript heap over a long session.
 
     /usr/bin/python3 bench/console_measure.py --softankle build/ci/softankle [--seconds 60] [--memory-minutes 10]
-                                              [--cpu N] [--rounds R]
+                                              [--cpu N] [--rounds R [--readers pages|curl]]
 
 --cpu N gives the loop's thread CPU N alone (`--cpu N` of `session run` and `console`) and keeps this script, the
 browsers and the stream readers it starts off that CPU (their affinity, inherited from this process).
 
 --rounds R compares only the two runs the target is about, `session run` against the console with two Chromium
 pages, R times in pairs whose order alternates (so that a machine that slows down during the measurement moves both
-sides alike), and adds each pair's ratio of median cycle work and the median of those ratios.
+sides alike), and adds each pair's ratio of median cycle work and the median of those ratios. With --readers curl the
+console's side of each pair has two `curl` readers of the live stream instead of the pages (no drawing).
 
 Debian's /usr/bin/python3 (python3-selenium); prints one JSON object. Each session: passive-rom for a simulated
 patient, real time with SCHED_FIFO (as root). Run it on a quiet machine: the figures are the loop's own timing.
@@ -136,6 +137,8 @@ def main():
     ap.add_argument("--cpu", type=int, help="the loop's CPU alone; this script and its browsers kept off it")
     ap.add_argument("--rounds", type=int, default=0,
                     help="only session run against the console with two pages, in this many pairs of alternating order")
+    ap.add_argument("--readers", choices=("pages", "curl"), default="pages",
+                    help="with --rounds: the console's side has two Chromium pages (default) or two curl readers")
     a = ap.parse_args()
     if a.rounds < 0:
         ap.error(f"--rounds {a.rounds}: expected 0 or more")
@@ -171,18 +174,20 @@ def main():
 
         if a.rounds:
             rounds = []
+            side = "console_two_browsers" if a.readers == "pages" else "console_two_streams"
+            def console_side():
+                if a.readers == "pages":
+                    return console_session(a.softankle, data, a.seconds, 2)
+                return console_session(a.softankle, data, a.seconds, 0, streams=2)
             for k in range(a.rounds):
                 r = {}
-                for which in (("session_run", "console_two_browsers") if k % 2 == 0
-                              else ("console_two_browsers", "session_run")):
-                    r[which] = session_run() if which == "session_run" else console_session(a.softankle, data,
-                                                                                             a.seconds, 2)
-                r["median_ratio"] = (r["console_two_browsers"]["median_cycle_work_us"] /
-                                     r["session_run"]["median_cycle_work_us"])
-                r["mean_ratio"] = r["console_two_browsers"]["mean_cycle_work_us"] / r["session_run"]["mean_cycle_work_us"]
+                for which in (("session_run", side) if k % 2 == 0 else (side, "session_run")):
+                    r[which] = session_run() if which == "session_run" else console_side()
+                r["median_ratio"] = r[side]["median_cycle_work_us"] / r["session_run"]["median_cycle_work_us"]
+                r["mean_ratio"] = r[side]["mean_cycle_work_us"] / r["session_run"]["mean_cycle_work_us"]
                 rounds.append(r)
                 print(f"round {k + 1}/{a.rounds}: session run {r['session_run']['median_cycle_work_us']:.3f} us, "
-                      f"console with two pages {r['console_two_browsers']['median_cycle_work_us']:.3f} us "
+                      f"console with two {a.readers} {r[side]['median_cycle_work_us']:.3f} us "
                       f"(median ratio {r['median_ratio']:.4f})", file=sys.stderr, flush=True)
             res["rounds"] = rounds
             res["median_of_median_ratios"] = statistics.median(r["median_ratio"] for r in rounds)
